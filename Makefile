@@ -1,0 +1,21 @@
+# poroframe — everything runs through bin/fenicsx (FEniCSx 0.9, built once if the host lacks it).
+FENICSX  ?= bin/fenicsx
+SCENARIO ?= $(firstword $(wildcard scenarios/oxygen_phalanx.toml) $(wildcard scenarios/terzaghi_column.toml))
+OUT      ?=
+PYTEST_ARGS ?=
+
+.PHONY: env run test test-mpi bench clean
+env:            ## build (once) and check the FEniCSx 0.9 environment
+	$(FENICSX) poroframe --version
+
+run:            ## the main job (SCENARIO=...)
+	$(FENICSX) poroframe run $(SCENARIO) $(if $(OUT),--out $(OUT))
+
+test:           ## unit, verification and 2-rank MPI tests
+	$(FENICSX) python3 -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
+
+bench:          ## benchmarks (long): CSV + PNG under benchmarks/results/
+	$(FENICSX) python3 -m pytest -q -p no:cacheprovider -m benchmark -o addopts="" benchmarks $(PYTEST_ARGS)
+
+clean:
+	rm -rf .fenicsx results benchmarks/results
