@@ -7,13 +7,28 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import poroframe
+from poroframe.errors import PoroframeError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
-def _version(args: argparse.Namespace) -> int:
+def _registry():
+    from poroframe.plugin import load_registry
+
+    return load_registry()
+
+
+def _load(args):
+    from poroframe import scenario
+
+    registry = _registry()
+    return registry, scenario.load(args.file, registry, args.set or ())
+
+
+def cmd_version(args) -> int:
     from poroframe.environment import versions
 
     for name, value in versions().items():
@@ -21,9 +36,47 @@ def _version(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _not_yet(args: argparse.Namespace) -> int:
-    print(f"poroframe {args.command}: not implemented yet", file=sys.stderr)
-    return EXIT_BAD_INPUT
+def cmd_plugins(args) -> int:
+    registry = _registry()
+    print("plugins (entry-point group 'poroframe'):")
+    for name, dist in registry.plugins:
+        print(f"  {name:28s} {dist}")
+        provided = [f"{what} {label}" for (what, label), plugin in sorted(registry.provider.items())
+                    if plugin == name]
+        for item in provided:
+            print(f"      provides {item}")
+    return EXIT_OK
+
+
+def cmd_check(args) -> int:
+    from poroframe.model import prepare
+
+    registry, sc = _load(args)
+    model = prepare(sc, registry)
+    print(f"{args.file}: ok — phases {', '.join(p.name for p in model.phases)}; fields "
+          f"{', '.join(f.name for f in model.fields)}; {len(model.dirichlet)} Dirichlet and "
+          f"{len(model.natural)} natural conditions; {len(sc.probes)} probes")
+    return EXIT_OK
+
+
+def cmd_run(args) -> int:
+    from poroframe.run import default_out, run
+
+    registry, sc = _load(args)
+    out = Path(args.out) if args.out else default_out(sc)
+    info = run(sc, registry, out, quiet=args.quiet)
+    from mpi4py import MPI
+
+    if MPI.COMM_WORLD.rank == 0:
+        print(f"poroframe: {info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {out}/")
+    return EXIT_OK
+
+
+def cmd_schema(args) -> int:
+    from poroframe.schema import reference
+
+    print(reference(_registry()))
+    return EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,14 +85,19 @@ def build_parser() -> argparse.ArgumentParser:
                         help="print the versions of poroframe, DOLFINx, PETSc, petsc4py, MPI and BLAS")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     p = sub.add_parser("plugins", help="list the installed plugins and what each provides")
-    p.set_defaults(func=_not_yet)
-    p = sub.add_parser("check", help="validate a scenario file without running it")
-    p.add_argument("file")
-    p.set_defaults(func=_not_yet)
-    p = sub.add_parser("run", help="run a scenario")
-    p.add_argument("file")
-    p.add_argument("--out", help="results directory")
-    p.set_defaults(func=_not_yet)
+    p.set_defaults(func=cmd_plugins)
+    p = sub.add_parser("schema", help="print the reference of every scenario key (Markdown)")
+    p.set_defaults(func=cmd_schema)
+    for name, func, text in (("check", cmd_check, "validate a scenario without building anything"),
+                             ("run", cmd_run, "run a scenario")):
+        p = sub.add_parser(name, help=text, description=text)
+        p.add_argument("file", help="scenario TOML file")
+        p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
+                       help="override a scenario key (repeatable); VALUE is read as TOML")
+        p.set_defaults(func=func)
+        if name == "run":
+            p.add_argument("--out", help="results directory (default results/<metadata.name>)")
+            p.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
 
@@ -47,11 +105,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.version:
-        return _version(args)
+        return cmd_version(args)
     if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
-    return args.func(args)
+    try:
+        return args.func(args)
+    except PoroframeError as e:
+        print(f"poroframe {args.command}: {'error' if e.exit_code == 2 else 'failed'}: {e}", file=sys.stderr)
+        return e.exit_code
 
 
 if __name__ == "__main__":

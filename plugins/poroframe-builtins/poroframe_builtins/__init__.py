@@ -1,0 +1,1 @@
+"""poroframe's built-in plugins: each module is one entry point of the ``poroframe`` group."""

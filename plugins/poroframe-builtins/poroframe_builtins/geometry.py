@@ -1,0 +1,96 @@
+"""Geometry kinds ``column`` (the confined-compression column of MODEL.md scenario A, generated
+with gmsh) and ``file`` (any gmsh ``.msh`` with physical names)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import MappingProxyType
+
+from poroframe.errors import ScenarioError
+from poroframe.geometry import GeometryType, Region, from_gmsh_model, msh_physical_names
+from poroframe.hookspecs import hookimpl
+from poroframe.parameter import REQUIRED, Parameter
+
+COLUMN_REGIONS = MappingProxyType({
+    "bottom": Region("bottom", 1, 1), "left": Region("left", 1, 2), "right": Region("right", 1, 3),
+    "top": Region("top", 1, 4), "Column": Region("Column", 2, 100)})
+
+COLUMN = (
+    Parameter("height", "m", 100e-6, "height of the column", float, 0.0, None, open_minimum=True),
+    Parameter("width", "m", 20e-6, "width of the column", float, 0.0, None, open_minimum=True),
+    Parameter("cells_y", "-", 20, "cells along the height", int, 1, 10000),
+    Parameter("cells_x", "-", 2, "cells along the width", int, 1, 10000),
+)
+FILE = (
+    Parameter("path", "-", REQUIRED, "gmsh .msh file with physical names", Path),
+    Parameter("dim", "-", 0, "space dimension (0: the highest dimension of its physical groups)",
+              int, 0, 3),
+)
+
+
+class _Gmsh:
+    """gmsh initialised for the duration of a ``with`` block (and finalised if we started it)."""
+
+    def __enter__(self):
+        import gmsh
+
+        self.gmsh, self.started = gmsh, not gmsh.isInitialized()
+        if self.started:
+            gmsh.initialize(interruptible=False)
+        gmsh.option.setNumber("General.Terminal", 0)
+        return gmsh
+
+    def __exit__(self, *exc):
+        if self.started:
+            self.gmsh.finalize()
+        else:
+            self.gmsh.clear()
+
+
+def build_column(comm, p):
+    with _Gmsh() as gmsh:
+        if comm.rank == 0:
+            gmsh.model.add("column")
+            geo = gmsh.model.geo
+            H, W = p["height"], p["width"]
+            a, b, c, d = (geo.addPoint(0, 0, 0), geo.addPoint(W, 0, 0), geo.addPoint(W, H, 0),
+                          geo.addPoint(0, H, 0))
+            bottom, right, top, left = (geo.addLine(a, b), geo.addLine(b, c), geo.addLine(c, d),
+                                        geo.addLine(d, a))
+            surface = geo.addPlaneSurface([geo.addCurveLoop([bottom, right, top, left])])
+            for line, n in ((bottom, p["cells_x"]), (top, p["cells_x"]), (left, p["cells_y"]),
+                            (right, p["cells_y"])):
+                geo.mesh.setTransfiniteCurve(line, n + 1)
+            geo.mesh.setTransfiniteSurface(surface)
+            geo.synchronize()
+            for name, line in (("bottom", bottom), ("left", left), ("right", right), ("top", top)):
+                r = COLUMN_REGIONS[name]
+                gmsh.model.addPhysicalGroup(1, [line], r.tag, name=name)
+            gmsh.model.addPhysicalGroup(2, [surface], 100, name="Column")
+            gmsh.model.mesh.generate(2)
+        return from_gmsh_model(gmsh.model, comm, gdim=2)
+
+
+def file_regions(p, source):
+    regions = msh_physical_names(Path(p["path"]))
+    if not regions:
+        raise ScenarioError(source, "geometry.path",
+                            f"{p['path']} has no $PhysicalNames section: regions must be named")
+    return regions
+
+
+def build_file(comm, p):
+    gdim = p["dim"] or max(r.dim for r in file_regions(p, "geometry").values())
+    with _Gmsh() as gmsh:
+        if comm.rank == 0:
+            gmsh.open(p["path"])
+        return from_gmsh_model(gmsh.model, comm, gdim=gdim)
+
+
+@hookimpl
+def poroframe_register_geometries(register):
+    register(GeometryType("column", "rectangle of height × width, structured triangles; edges "
+                          "bottom, left, right, top; surface Column", COLUMN,
+                          lambda p, source: COLUMN_REGIONS, build_column))
+    register(GeometryType("file", "a gmsh .msh file (MSH 2.2 or 4.1) with physical names", FILE,
+                          file_regions, build_file))

@@ -1,0 +1,299 @@
+"""Every DOLFINx-version-specific call of poroframe (written for DOLFINx 0.9).
+
+The rest of the package talks to DOLFINx through these functions only, so that a move to
+another DOLFINx release touches this one module.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import basix.ufl
+import numpy as np
+import ufl
+from dolfinx import default_scalar_type, fem, io, mesh as dmesh
+from dolfinx.fem import petsc as fem_petsc
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from poroframe.phase import VECTOR, Field
+
+_solver_ids = itertools.count()
+
+
+# ----------------------------------------------------------------------------- meshes
+def mesh_from_gmsh_model(model, comm: MPI.Comm, gdim: int):
+    """(mesh, cell_tags, facet_tags) from the gmsh model held on rank 0."""
+    return io.gmshio.model_to_mesh(model, comm, 0, gdim=gdim)
+
+
+def topology_dim(domain) -> int:
+    return domain.topology.dim
+
+
+def connect_facets(domain) -> None:
+    tdim = domain.topology.dim
+    domain.topology.create_connectivity(tdim - 1, tdim)
+
+
+def coordinates_dtype():
+    return default_scalar_type
+
+
+def constant(domain, value: float):
+    return fem.Constant(domain, default_scalar_type(value))
+
+
+# ----------------------------------------------------------------------------- spaces
+def element(domain, f: Field):
+    cell = domain.basix_cell()
+    shape = (domain.geometry.dim,) if f.shape == VECTOR else ()
+    return basix.ufl.element(f.family, cell, f.degree, shape=shape)
+
+
+def mixed_space(domain, fields: Sequence[Field]):
+    """One function space for all fields (a mixed element when there are several)."""
+    elements = [element(domain, f) for f in fields]
+    if len(elements) == 1:
+        return fem.functionspace(domain, elements[0])
+    return fem.functionspace(domain, basix.ufl.mixed_element(elements))
+
+
+def subspace(W, n_fields: int, index: int, component: int | None = None):
+    V = W if n_fields == 1 else W.sub(index)
+    return V if component is None else V.sub(component)
+
+
+def split(w, n_fields: int):
+    return (w,) if n_fields == 1 else ufl.split(w)
+
+
+def function(V, name: str | None = None):
+    f = fem.Function(V)
+    if name:
+        f.name = name
+    return f
+
+
+def dg_space(domain, degree: int):
+    return fem.functionspace(domain, ("DG", degree))
+
+
+def dg_output_space(domain, shape: tuple = ()):
+    """Discontinuous P1 space for writing derived quantities of the given value shape."""
+    return fem.functionspace(domain, ("DG", 1, shape) if shape else ("DG", 1))
+
+
+def collapse(V):
+    """(collapsed space, map from its dofs to the parent's)."""
+    return V.collapse()
+
+
+def set_subfunction_constant(w, V_sub, value: float) -> None:
+    _, dofs = V_sub.collapse()
+    w.x.array[dofs] = value
+
+
+def interpolate_expression(target, expr) -> None:
+    """Interpolate a UFL expression into ``target`` (a Function)."""
+    V = target.function_space
+    e = fem.Expression(expr, V.element.interpolation_points())
+    target.interpolate(e)
+
+
+class Interpolator:
+    """Interpolates one UFL expression into one Function repeatedly (compiled once)."""
+
+    def __init__(self, target, expr):
+        self.target = target
+        self._expression = fem.Expression(expr, target.function_space.element.interpolation_points())
+
+    def __call__(self) -> None:
+        self.target.interpolate(self._expression)
+        self.target.x.scatter_forward()
+
+
+# ----------------------------------------------------------------------------- boundary conditions
+def facets_of(facet_tags, tag: int) -> np.ndarray:
+    return facet_tags.find(tag)
+
+
+def dirichlet(V_sub, domain, facets: np.ndarray, value_constant):
+    """u = value on ``facets`` for the (sub)space ``V_sub``; value is a fem.Constant."""
+    fdim = domain.topology.dim - 1
+    dofs = fem.locate_dofs_topological(V_sub, fdim, facets)
+    return fem.dirichletbc(value_constant, dofs, V_sub)
+
+
+# ----------------------------------------------------------------------------- measures
+def measures(domain, cell_tags, facet_tags, quadrature_degree: int):
+    md = {"quadrature_degree": quadrature_degree}
+    dx = ufl.Measure("dx", domain=domain, subdomain_data=cell_tags, metadata=md)
+    ds = ufl.Measure("ds", domain=domain, subdomain_data=facet_tags, metadata=md)
+    return dx, ds
+
+
+def compile_form(form):
+    return fem.form(form)
+
+
+def assemble_global(compiled, comm: MPI.Comm) -> float:
+    """A scalar form assembled on each rank and summed over ranks."""
+    return comm.allreduce(fem.assemble_scalar(compiled), op=MPI.SUM)
+
+
+# ----------------------------------------------------------------------------- Newton (SNES)
+_REASONS = {getattr(PETSc.SNES.ConvergedReason, n): n for n in dir(PETSc.SNES.ConvergedReason)
+            if n.isupper() or n.startswith(("CONVERGED", "DIVERGED"))}
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    converged: bool
+    reason: str
+    iterations: int
+    linear_iterations: int
+    residual_norm: float          # max over blocks of |F_i| / reference_i (scaled, -)
+    block_norms: tuple[float, ...]  # |F_i| per block, in that equation's own units
+
+
+class NewtonSolver:
+    """Newton's method through PETSc SNES on ``F(w) = 0`` with Dirichlet conditions ``bcs``.
+
+    Convergence is judged per block of unknowns (one block per field), because the equations
+    of a poromechanics problem differ by many orders of magnitude in SI units: a step has
+    converged when, for every block i, |F_i| <= rtol·R_i + atol, where the reference R_i is the
+    larger of the largest initial residual of block i seen so far in the run and
+    max_j |(J P_j x)_i|, the size of the largest coupling term of that equation at the current
+    iterate (P_j keeps block j of x); or when every block's Newton update is below stol relative to the block's solution.
+    ``options`` are PETSc options without prefix; each solver gets its own prefix so that runs
+    in one process do not share options.
+    """
+
+    def __init__(self, F, w, bcs: Sequence, options: Mapping[str, Any], blocks: Sequence[np.ndarray],
+                 rtol: float, atol: float, stol: float, max_iterations: int,
+                 force_iteration: bool = True, J=None):
+        comm = w.function_space.mesh.comm
+        if J is None:
+            J = ufl.derivative(F, w, ufl.TrialFunction(w.function_space))
+        self._L, self._a, self._bcs, self._w = fem.form(F), fem.form(J), list(bcs), w
+        self._b = fem_petsc.create_vector(self._L)
+        self._A = fem_petsc.create_matrix(self._a)
+        self._x = w.x.petsc_vec.copy()
+        self._Ax, self._xj = self._x.duplicate(), self._x.duplicate()
+        self._comm = comm
+        owned = self._x.getLocalSize()
+        self._blocks = [np.asarray(b, dtype=np.int64)[np.asarray(b) < owned] for b in blocks]
+        self._reference = np.zeros(len(self._blocks))
+        self._rtol, self._atol, self._stol = rtol, atol, stol
+        self._max_it, self._force = max_iterations, force_iteration
+        self._last = (np.zeros(len(self._blocks)), 0.0)
+        self.prefix = f"poroframe{next(_solver_ids)}_"
+        opts = PETSc.Options()
+        for key, value in options.items():
+            opts[self.prefix + key] = value
+        snes = PETSc.SNES().create(comm)
+        snes.setOptionsPrefix(self.prefix)
+        snes.setFunction(self._residual, self._b)
+        snes.setJacobian(self._jacobian, self._A)
+        snes.setFromOptions()
+        snes.getKSP().setFromOptions()
+        snes.setConvergenceTest(self._converged)
+        self.snes = snes
+
+    def block_norms(self, vec) -> np.ndarray:
+        arr = vec.getArray(readonly=True)
+        local = np.array([np.dot(arr[b], arr[b]) for b in self._blocks])
+        return np.sqrt(self._comm.allreduce(local))
+
+    def _term_sizes(self, x) -> np.ndarray:
+        """Size of the largest coupling term in each equation: max_j |(J P_j x)_i|, where P_j
+        keeps block j of x only (so terms that balance each other are not netted out)."""
+        sizes = np.zeros(len(self._blocks))
+        xa = x.getArray(readonly=True)
+        for block in self._blocks:
+            self._xj.set(0.0)
+            self._xj.getArray()[block] = xa[block]
+            self._A.mult(self._xj, self._Ax)
+            sizes = np.maximum(sizes, self.block_norms(self._Ax))
+        return sizes
+
+    def _converged(self, snes, it, norms):
+        Reason = PETSc.SNES.ConvergedReason
+        f = self.block_norms(snes.getFunction()[0])
+        if not np.all(np.isfinite(f)):
+            return Reason.DIVERGED_FNORM_NAN
+        if it == 0:
+            self._reference = np.maximum(self._reference, f)
+            reference = self._reference
+        else:
+            reference = np.maximum(self._reference, self._term_sizes(snes.getSolution()))
+        scaled = np.where(reference > 0, f / np.where(reference > 0, reference, 1), 0.0)
+        self._last = (f, float(scaled.max(initial=0.0)))
+        if it == 0 and self._force:
+            return Reason.ITERATING
+        if np.all(f <= self._rtol * reference + self._atol):
+            return Reason.CONVERGED_FNORM_RELATIVE
+        if it > 0 and self._stol > 0:
+            dx, x = self.block_norms(snes.getSolutionUpdate()), self.block_norms(snes.getSolution())
+            if np.all(dx <= self._stol * x):
+                return Reason.CONVERGED_SNORM_RELATIVE
+        if it >= self._max_it:
+            return Reason.DIVERGED_MAX_IT
+        return Reason.ITERATING
+
+    def _residual(self, snes, x, b) -> None:
+        x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        x.copy(self._w.x.petsc_vec)
+        self._w.x.scatter_forward()
+        with b.localForm() as b_local:
+            b_local.set(0.0)
+        fem_petsc.assemble_vector(b, self._L)
+        fem_petsc.apply_lifting(b, [self._a], bcs=[self._bcs], x0=[x], alpha=-1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fem_petsc.set_bc(b, self._bcs, x, -1.0)
+
+    def _jacobian(self, snes, x, A, P) -> None:
+        A.zeroEntries()
+        fem_petsc.assemble_matrix(A, self._a, bcs=self._bcs)
+        A.assemble()
+
+    def solve(self) -> NewtonResult:
+        self._w.x.petsc_vec.copy(self._x)
+        self.snes.solve(None, self._x)
+        reason = self.snes.getConvergedReason()
+        self._x.copy(self._w.x.petsc_vec)
+        self._w.x.scatter_forward()
+        block_norms, scaled = self._last
+        return NewtonResult(converged=reason > 0, reason=_REASONS.get(reason, str(reason)),
+                            iterations=self.snes.getIterationNumber(),
+                            linear_iterations=self.snes.getLinearSolveIterations(),
+                            residual_norm=scaled, block_norms=tuple(float(v) for v in block_norms))
+
+    def destroy(self) -> None:
+        opts = PETSc.Options()
+        for key in list(opts.getAll()):
+            if key.startswith(self.prefix):
+                opts.delValue(key)
+        for obj in (self.snes, self._A, self._b, self._x, self._Ax, self._xj):
+            obj.destroy()
+
+
+# ----------------------------------------------------------------------------- output
+class FieldWriter:
+    """ParaView-readable VTX (ADIOS2 ``.bp``) files, one per output function."""
+
+    def __init__(self, comm: MPI.Comm, directory: Path, functions: Sequence):
+        self._writers = [io.VTXWriter(comm, str(directory / f"{f.name}.bp"), [f], engine="BP4")
+                         for f in functions]
+
+    def write(self, t: float) -> None:
+        for writer in self._writers:
+            writer.write(t)
+
+    def close(self) -> None:
+        for writer in self._writers:
+            writer.close()

@@ -1,0 +1,212 @@
+"""From a validated scenario to the list of phases, laws and conditions of one run.
+
+:func:`prepare` builds the selected phases from their validated parameters, resolves their
+state laws and checks every name the scenario uses (boundary keys, probe quantities, output
+fields, regions) against what those phases declare. It builds no mesh and no form, so that
+``poroframe check`` and ``poroframe run`` reject bad input before anything is computed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Mapping
+
+from poroframe.errors import PluginError, ScenarioError
+from poroframe.geometry import Region
+from poroframe.load import Value
+from poroframe.phase import COMPONENTS, VECTOR, Field, NaturalCondition, Phase
+from poroframe.plugin import Registry
+from poroframe.scenario import Scenario
+from poroframe.state import Provided, resolve_laws
+
+DOMAIN = "domain"
+
+
+@dataclass(frozen=True)
+class DirichletSpec:
+    """Field (component) = value on a facet region [unit of the field]."""
+
+    region: Region
+    field: str
+    component: int | None
+    value: Value
+
+
+@dataclass(frozen=True)
+class NaturalSpec:
+    region: Region
+    condition: NaturalCondition
+    value: Value
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything about a run that is decided before the mesh exists."""
+
+    scenario: Scenario
+    phases: tuple[Phase, ...]
+    fields: tuple[Field, ...]
+    laws: Mapping[str, Provided]
+    regions: Mapping[str, Region]
+    gdim: int
+    dirichlet: tuple[DirichletSpec, ...]
+    natural: tuple[NaturalSpec, ...]
+    initial: Mapping[str, float]
+    quantities: tuple[str, ...]
+
+    def field_index(self, name: str) -> int:
+        return [f.name for f in self.fields].index(name)
+
+
+def build_phases(scenario: Scenario, registry: Registry) -> tuple[Phase, ...]:
+    phases = []
+    for spec in scenario.phases:
+        phase_type = registry.phases[spec.name]
+        laws = {slot.key: registry.laws[(slot.kind, spec.laws[slot.key])].build(spec.parameters)
+                for slot in phase_type.slots}
+        phases.append(phase_type.build(spec.parameters, MappingProxyType(laws)))
+    return tuple(phases)
+
+
+def _known_providers(registry: Registry) -> dict[str, set[str]]:
+    """Law name -> phase types that provide it with default parameters (for error hints)."""
+    known: dict[str, set[str]] = {}
+    for name, phase_type in registry.phases.items():
+        try:
+            defaults = {p.name: p.default for p in phase_type.parameters}
+            laws = {}
+            for slot in phase_type.slots:
+                law = registry.laws[(slot.kind, slot.default)]
+                defaults.update({p.name: p.default for p in law.parameters})
+                laws[slot.key] = law.build(defaults)
+            phase = phase_type.build(defaults, laws)
+        except Exception:  # a phase that needs required parameters gives no hint
+            continue
+        for law in phase.laws:
+            known.setdefault(law.name, set()).add(name)
+    return known
+
+
+def _unique(items, what: str) -> dict:
+    seen: dict[str, str] = {}
+    out = {}
+    for phase, name, item in items:
+        if name in seen:
+            raise PluginError(f"{what} {name!r} is declared by phases {seen[name]!r} and {phase!r}")
+        seen[name] = phase
+        out[name] = item
+    return out
+
+
+def prepare(scenario: Scenario, registry: Registry) -> Model:
+    """Build and cross-check the run's phases; raise ScenarioError / PluginError on bad input."""
+    gtype = registry.geometries[scenario.geometry.kind]
+    regions = gtype.regions(scenario.geometry.parameters, scenario.blame("geometry"))
+    gdim = max(r.dim for r in regions.values())
+
+    try:
+        phases = build_phases(scenario, registry)
+    except ScenarioError:
+        raise
+    fields = _unique(((p.name, f.name, f) for p in phases for f in p.fields), "field")
+    naturals = _unique(((p.name, c.name, c) for p in phases for c in p.natural_conditions),
+                       "natural boundary condition")
+    outputs = _unique(((p.name, o.name, o) for p in phases for o in p.outputs), "output")
+    internals = _unique(((p.name, v.name, v) for p in phases for v in p.internal), "internal variable")
+    clash = (set(fields) & set(outputs)) | (set(fields) & set(internals)) | (set(outputs) & set(internals))
+    if clash:
+        raise PluginError(f"names used twice among fields, outputs and internal variables: {sorted(clash)}")
+    for p in phases:
+        for term in p.terms:
+            if term.equation not in fields:
+                raise PluginError(f"phase {p.name!r} adds a term to equation {term.equation!r}, but no "
+                                  f"selected phase has that field (fields: {', '.join(fields)})")
+    laws = resolve_laws(phases, _known_providers(registry))
+
+    # initial values: a declared override wins
+    initial: dict[str, float] = {}
+    owner: dict[str, tuple[str, bool]] = {}
+    for p in phases:
+        for ic in p.initial:
+            if ic.field not in fields:
+                raise PluginError(f"phase {p.name!r} sets the initial value of unknown field {ic.field!r}")
+            if ic.field in owner:
+                other, other_overrides = owner[ic.field]
+                if ic.overrides == other_overrides:
+                    raise PluginError(f"initial value of {ic.field!r} is set by phases {other!r} and "
+                                      f"{p.name!r}; one must declare an override")
+                if not ic.overrides:
+                    continue
+            initial[ic.field] = ic.value
+            owner[ic.field] = (p.name, ic.overrides)
+
+    # boundary conditions
+    facet_dim = gdim - 1
+    dirichlet, natural = [], []
+    dirichlet_keys = {}
+    for name, f in fields.items():
+        dirichlet_keys[name] = (name, None)
+        if f.shape == VECTOR:
+            for i, c in enumerate(COMPONENTS[:gdim]):
+                dirichlet_keys[f"{name}_{c}"] = (name, i)
+    for bc in scenario.boundary:
+        where = f"boundary.{bc.region}"
+        if bc.region not in regions or regions[bc.region].dim != facet_dim:
+            facets = sorted(n for n, r in regions.items() if r.dim == facet_dim)
+            raise ScenarioError(scenario.blame(where), where,
+                                f"unknown boundary region {bc.region!r}; boundary regions of the "
+                                f"geometry: {', '.join(facets)}" + _hint(bc.region, facets))
+        region = regions[bc.region]
+        if bc.key in dirichlet_keys:
+            field, component = dirichlet_keys[bc.key]
+            dirichlet.append(DirichletSpec(region, field, component, bc.value))
+        elif bc.key in naturals:
+            natural.append(NaturalSpec(region, naturals[bc.key], bc.value))
+        else:
+            allowed = sorted(dirichlet_keys) + sorted(naturals)
+            raise ScenarioError(scenario.blame(f"{where}.{bc.key}"), f"{where}.{bc.key}",
+                                f"unknown condition {bc.key!r}; allowed: {', '.join(allowed)} "
+                                "(a field or component sets a Dirichlet value; the others are "
+                                "natural conditions of the selected phases)" + _hint(bc.key, allowed))
+    seen = set()
+    for d in dirichlet:
+        key = (d.region.name, d.field, d.component)
+        whole = (d.region.name, d.field, None)
+        if key in seen or (d.component is not None and whole in seen) or \
+                (d.component is None and any(s[:2] == key[:2] for s in seen)):
+            raise ScenarioError(scenario.blame(f"boundary.{d.region.name}"), f"boundary.{d.region.name}",
+                                f"field {d.field!r} is given two Dirichlet values on this region")
+        seen.add(key)
+
+    # quantities for probes and field output
+    quantities = list(dirichlet_keys) + list(outputs) + list(internals)
+    for probe in scenario.probes:
+        where = f"probes.{probe.name}"
+        if probe.quantity not in quantities:
+            raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
+                                f"unknown quantity {probe.quantity!r}; available with these phases: "
+                                f"{', '.join(quantities)}" + _hint(probe.quantity, quantities))
+        if probe.quantity in fields and fields[probe.quantity].shape == VECTOR:
+            raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
+                                f"{probe.quantity!r} is a vector; probe one component "
+                                f"({', '.join(f'{probe.quantity}_{c}' for c in COMPONENTS[:gdim])})")
+        if probe.region != DOMAIN and probe.region not in regions:
+            names = [DOMAIN] + sorted(regions)
+            raise ScenarioError(scenario.blame(f"{where}.region"), f"{where}.region",
+                                f"unknown region {probe.region!r}; allowed: {', '.join(names)}"
+                                + _hint(probe.region, names))
+    whole = list(fields) + list(outputs) + list(internals)
+    for name in scenario.output_fields or ():
+        if name not in whole:
+            raise ScenarioError(scenario.blame("output.fields"), "output.fields",
+                                f"unknown field {name!r}; available: {', '.join(whole)}" + _hint(name, whole))
+
+    return Model(scenario, phases, tuple(fields.values()), laws, regions, gdim, tuple(dirichlet),
+                 tuple(natural), MappingProxyType(initial), tuple(quantities))
+
+
+def _hint(name: str, options) -> str:
+    import difflib
+    match = difflib.get_close_matches(name, list(options), n=1)
+    return f" (did you mean {match[0]!r}?)" if match else ""

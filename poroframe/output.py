@@ -1,0 +1,126 @@
+"""The results directory of one run.
+
+Layout: ``scenario.toml`` (as run), ``run.json`` (status, versions, statistics), ``run.log``,
+``probes.csv`` (``time`` in s, then one column per probe, one row per step), ``fields/*.bp``
+(VTX, readable by ParaView) and ``probes.png``.
+
+``run.json`` is written first with ``status = "running"`` and rewritten atomically at the end
+with ``completed`` or ``failed``; a killed run therefore never reads as a complete one.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import os
+import shutil
+import socket
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from mpi4py import MPI
+
+from poroframe.errors import ScenarioError
+
+RUN_JSON = "run.json"
+
+
+def atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def check_out_dir(path: Path) -> None:
+    """Refuse a non-empty directory that is not a poroframe results directory (exit 2)."""
+    if path.exists() and (not path.is_dir() or (any(path.iterdir()) and not (path / RUN_JSON).exists())):
+        raise ScenarioError(str(path), "", "the results directory exists and is not a poroframe "
+                                           "results directory (no run.json); choose another --out")
+
+
+class ResultsDirectory:
+    """Files of one run; every write happens on rank 0 only."""
+
+    def __init__(self, path: Path, comm: MPI.Comm, info: Mapping[str, Any], scenario_text: str):
+        self.path, self.comm = Path(path), comm
+        self.root = comm.rank == 0
+        self.info = dict(info)
+        self._csv = self._writer = None
+        if self.root:
+            check_out_dir(self.path)
+            if self.path.exists():
+                shutil.rmtree(self.path)
+            (self.path / "fields").mkdir(parents=True)
+            (self.path / "scenario.toml").write_text(scenario_text, encoding="utf-8")
+            self.info.update(status="running", started=_now(), pid=os.getpid(),
+                             host=socket.gethostname(), ranks=comm.size)
+            self.write_info()
+        comm.barrier()
+
+    @property
+    def fields_dir(self) -> Path:
+        return self.path / "fields"
+
+    def write_info(self) -> None:
+        if self.root:
+            atomic_write(self.path / RUN_JSON, json.dumps(self.info, indent=2, default=str) + "\n")
+
+    def open_probes(self, names: Sequence[str]) -> None:
+        if self.root:
+            self._csv = open(self.path / "probes.csv", "w", newline="", encoding="utf-8")
+            self._writer = csv.writer(self._csv)
+            self._writer.writerow(["time", *names])
+            self._csv.flush()
+
+    def probe_row(self, t: float, values: Sequence[float]) -> None:
+        if self.root:
+            self._writer.writerow([repr(float(t)), *(repr(float(v)) for v in values)])
+            self._csv.flush()
+
+    def finish(self, status: str, message: str = "", **extra) -> None:
+        if self.root:
+            if self._csv:
+                self._csv.close()
+                self._csv = None
+            self.info.update(extra, status=status, message=message, finished=_now())
+            self.write_info()
+        self.comm.barrier()
+
+
+def plot_probes(csv_path: Path, png_path: Path, title: str) -> None:
+    """One panel per probe against time [s]."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    with open(csv_path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    if len(header) < 2:
+        return
+    data = np.atleast_2d(np.loadtxt(csv_path, delimiter=",", skiprows=1))
+    n = len(header) - 1
+    cols = min(n, 3)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    for i, name in enumerate(header[1:]):
+        ax = axes[i // cols][i % cols]
+        ax.plot(data[:, 0], data[:, i + 1], lw=1.5)
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    for j in range(n, rows * cols):
+        axes[j // cols][j % cols].axis("off")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")

@@ -1,0 +1,189 @@
+"""The discrete problem: one mixed space from the selected phases' fields, the residual as the
+sum of their terms, Dirichlet and natural conditions, internal variables and probes.
+
+The core never asks which phase it holds: it sums what the phases contribute.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import ufl
+
+from poroframe import fem
+from poroframe.errors import PluginError, SolveError
+from poroframe.geometry import Geometry
+from poroframe.model import DOMAIN, Model
+from poroframe.phase import COMPONENTS, VECTOR
+from poroframe.state import State
+
+
+@dataclass(frozen=True)
+class Measures:
+    """What the build callables of phases integrate with.
+
+    Attributes:
+        dx: cell measure (all cells; ``dx(tag)`` for a tagged volume).
+        dt: the time step Δt [s] of the current step, a constant.
+        time: the time t_{n+1} [s] of the current step, a constant.
+        x: spatial coordinate [m]; n: outward unit normal; gdim: space dimension.
+    """
+
+    mesh: Any
+    dx: Any
+    ds_measure: Any
+    dt: Any
+    time: Any
+    x: Any
+    n: Any
+    gdim: int
+    regions: Any
+
+    def ds(self, region: str):
+        return self.ds_measure(self.regions[region].tag)
+
+    def dx_region(self, region: str):
+        return self.dx if region == DOMAIN else self.dx(self.regions[region].tag)
+
+
+class Problem:
+    """Holds the DOLFINx objects of one run and advances them one step at a time."""
+
+    def __init__(self, model: Model, geometry: Geometry, solver_options: dict):
+        self.model, self.geometry = model, geometry
+        domain = geometry.mesh
+        self.comm = domain.comm
+        for name, region in model.regions.items():
+            if name not in geometry.regions:
+                raise PluginError(f"region {name!r} announced by the geometry is missing from its mesh")
+        q = model.scenario.discretisation["quadrature_degree"]
+        dx, ds = fem.measures(domain, geometry.cell_tags, geometry.facet_tags, q)
+        self.dt = fem.constant(domain, model.scenario.time["dt"])
+        self.time = fem.constant(domain, model.scenario.time["start"])
+        self.measures = Measures(domain, dx, ds, self.dt, self.time, ufl.SpatialCoordinate(domain),
+                                 ufl.FacetNormal(domain), domain.geometry.dim, geometry.regions)
+
+        n = len(model.fields)
+        self.W = fem.mixed_space(domain, model.fields)
+        self.w, self.w_prev = fem.function(self.W, "state"), fem.function(self.W, "previous")
+        current, previous = fem.split(self.w, n), fem.split(self.w_prev, n)
+        tests = fem.split(ufl.TestFunction(self.W), n) if n > 1 else (ufl.TestFunction(self.W),)
+        names = [f.name for f in model.fields]
+        fields = dict(zip(names, current))
+        previous_fields = dict(zip(names, previous))
+
+        # internal variables: stored between steps, identical at both levels during a step
+        self.internal = []
+        for phase in model.phases:
+            for var in phase.internal:
+                f = fem.function(fem.dg_space(domain, var.degree), var.name)
+                f.x.array[:] = var.initial
+                fields[var.name] = previous_fields[var.name] = f
+                self.internal.append((phase, var, f))
+
+        self.state = State(fields=fields, previous_fields=previous_fields, laws=model.laws,
+                           tests=dict(zip(names, tests)), measures=self.measures)
+        residual = 0
+        for phase in model.phases:
+            for term in phase.terms:
+                who = f"a term of equation {term.equation!r} in phase {phase.name!r}"
+                residual += term.build(self.state.restricted(term.requires, who))
+
+        # time-dependent values: one constant per condition, updated by set_time
+        self._values: list[tuple[Any, Callable[[float], float]]] = []
+        for spec in model.natural:
+            g = fem.constant(domain, spec.value(model.scenario.time["start"]))
+            self._values.append((g, spec.value))
+            residual += spec.condition.build(self.state.restricted((), f"condition {spec.condition.name!r}"),
+                                             g, self.measures.ds(spec.region.name))
+        self.bcs = []
+        for spec in model.dirichlet:
+            g = fem.constant(domain, spec.value(model.scenario.time["start"]))
+            self._values.append((g, spec.value))
+            V = fem.subspace(self.W, n, model.field_index(spec.field), spec.component)
+            facets = fem.facets_of(geometry.facet_tags, spec.region.tag)
+            self.bcs.append(fem.dirichlet(V, domain, facets, g))
+        self.residual = residual
+
+        # initial state
+        for i, f in enumerate(model.fields):
+            value = model.initial.get(f.name, 0.0)
+            if value:
+                fem.set_subfunction_constant(self.w, fem.subspace(self.W, n, i), value)
+        self.w.x.scatter_forward()
+        self.w_prev.x.array[:] = self.w.x.array
+
+        # post-step updates of internal variables, through scratch functions
+        self._updates = []
+        for phase, var, f in self.internal:
+            scratch = fem.function(f.function_space, var.name + "_new")
+            expr = var.update(self.state.restricted(var.requires, f"internal variable {var.name!r}"))
+            self._updates.append((fem.Interpolator(scratch, expr), scratch, f))
+
+        self._sub_dofs = [np.asarray(fem.collapse(fem.subspace(self.W, n, i))[1]) for i in range(n)]
+        s = model.scenario.solver
+        self.solver = fem.NewtonSolver(residual, self.w, self.bcs, solver_options, self._sub_dofs,
+                                       rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
+                                       max_iterations=s["max_iterations"],
+                                       force_iteration=s["force_iteration"])
+
+    # ------------------------------------------------------------------ quantities
+    def quantity(self, name: str):
+        """UFL expression of a probe/output quantity at the current state."""
+        for phase in self.model.phases:
+            for out in phase.outputs:
+                if out.name == name:
+                    return out.build(self.state.restricted(out.requires, f"output {name!r}"))
+        for f in self.model.fields:
+            if name == f.name:
+                return self.state.field(name)
+            if f.shape == VECTOR:
+                for i, c in enumerate(COMPONENTS[: self.measures.gdim]):
+                    if name == f"{f.name}_{c}":
+                        return self.state.field(f.name)[i]
+        return self.state.field(name)  # internal variable
+
+    def field_function(self, name: str):
+        """(collapsed space, dof map) of a field of the mixed space."""
+        i = self.model.field_index(name)
+        return fem.collapse(fem.subspace(self.W, len(self.model.fields), i))
+
+    # ------------------------------------------------------------------ stepping
+    def set_time(self, t: float, dt: float) -> None:
+        self.time.value = t
+        self.dt.value = dt
+        for constant, value in self._values:
+            constant.value = value(t)
+
+    def solve(self, step: int, t: float):
+        result = self.solver.solve()
+        bad = self._non_finite_fields()
+        if bad:
+            raise SolveError(f"step {step}, t = {t:g} s: non-finite values (NaN/inf) in field(s) "
+                             f"{', '.join(bad)} after {result.iterations} Newton iterations")
+        if not result.converged:
+            norms = dict(zip((f.name for f in self.model.fields), result.block_norms))
+            worst = max(norms, key=norms.get)
+            raise SolveError(f"step {step}, t = {t:g} s: Newton did not converge ({result.reason}) "
+                             f"after {result.iterations} iterations, residual {result.residual_norm:.3e}; "
+                             f"largest residual in the equation of field {worst!r} "
+                             f"({', '.join(f'{k}: {v:.2e}' for k, v in norms.items())})")
+        return result
+
+    def accept(self) -> None:
+        """Make the converged state the previous one; update internal variables."""
+        for interpolate, scratch, target in self._updates:
+            interpolate()
+            target.x.array[:] = scratch.x.array
+        self.w_prev.x.array[:] = self.w.x.array
+
+    def _non_finite_fields(self) -> list[str]:
+        a = self.w.x.array
+        local = [not np.all(np.isfinite(a[dofs])) for dofs in self._sub_dofs]
+        flags = self.comm.allreduce(np.array(local, dtype=np.int32))
+        return [f.name for f, flag in zip(self.model.fields, flags) if flag]
+
+    def destroy(self) -> None:
+        self.solver.destroy()

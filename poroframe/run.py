@@ -1,0 +1,216 @@
+"""Running a scenario: backward-Euler time loop, probes, outputs, results directory."""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+from poroframe import fem
+from poroframe.environment import versions
+from poroframe.errors import PoroframeError, SolveError
+from poroframe.model import DOMAIN, Model, prepare
+from poroframe.output import ResultsDirectory, check_out_dir, plot_probes
+from poroframe.plugin import Registry
+from poroframe.problem import Problem
+from poroframe.scenario import Scenario, dumps
+
+log = logging.getLogger("poroframe")
+
+
+def petsc_options(scenario: Scenario) -> dict:
+    """PETSc options of the Newton solver: the scenario's [solver] table, then raw pass-through."""
+    s = scenario.solver
+    options = {
+        "snes_type": "newtonls", "snes_linesearch_type": s["line_search"],
+        # convergence is decided block-wise by fem.NewtonSolver; SNES's own limit is a backstop
+        "snes_max_it": s["max_iterations"] + 1, "ksp_type": "preonly", "pc_type": "lu",
+        "pc_factor_mat_solver_type": s["linear_solver"],
+    }
+    options.update(scenario.petsc_options)
+    return options
+
+
+@dataclass(frozen=True)
+class Probe:
+    name: str
+    numerator: object
+    denominator: float | None   # None: an integral, not an average
+
+    def value(self, comm) -> float:
+        total = fem.assemble_global(self.numerator, comm)
+        return total if self.denominator is None else total / self.denominator
+
+
+def build_probes(problem: Problem, model: Model) -> list[Probe]:
+    """Probe forms; an average's numerator and denominator are reduced over ranks separately."""
+    probes = []
+    m = problem.measures
+    for spec in model.scenario.probes:
+        expr = problem.quantity(spec.quantity)
+        if ufl.shape(expr) != ():
+            raise PoroframeError(f"probe {spec.name!r}: quantity {spec.quantity!r} is not a scalar")
+        if spec.region == DOMAIN or model.regions[spec.region].dim == model.gdim:
+            measure = m.dx_region(spec.region)
+        else:
+            measure = m.ds(spec.region)
+        numerator = fem.compile_form(expr * measure)
+        denominator = None
+        if spec.reduce == "average":
+            one = fem.constant(m.mesh, 1.0)
+            denominator = fem.assemble_global(fem.compile_form(one * measure), problem.comm)
+            if denominator <= 0:
+                raise PoroframeError(f"probe {spec.name!r}: region {spec.region!r} has zero measure")
+        probes.append(Probe(spec.name, numerator, denominator))
+    return probes
+
+
+class FieldOutput:
+    """Copies/interpolates the requested fields into output functions and writes VTX files."""
+
+    def __init__(self, problem: Problem, model: Model, directory: Path):
+        names = model.scenario.output_fields
+        if names is None:
+            names = [f.name for f in model.fields]
+        self._copies, self._interpolators, functions = [], [], []
+        field_names = {f.name for f in model.fields}
+        for name in names:
+            if name in field_names:
+                V, dofs = problem.field_function(name)
+                f = fem.function(V, name)
+                self._copies.append((f, dofs))
+            else:
+                expr = problem.quantity(name)
+                shape = ufl.shape(expr)
+                V = fem.dg_output_space(problem.measures.mesh, shape)
+                f = fem.function(V, name)
+                self._interpolators.append(fem.Interpolator(f, expr))
+            functions.append(f)
+        self._problem = problem
+        self._writer = fem.FieldWriter(problem.comm, directory, functions) if functions else None
+
+    def write(self, t: float) -> None:
+        if self._writer is None:
+            return
+        w = self._problem.w
+        for f, dofs in self._copies:
+            f.x.array[:] = w.x.array[dofs]
+            f.x.scatter_forward()
+        for interpolate in self._interpolators:
+            interpolate()
+        self._writer.write(t)
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+
+
+def _progress(step: int, n_steps: int, t: float, result, started: float) -> str:
+    elapsed = _time.perf_counter() - started
+    eta = elapsed / step * (n_steps - step)
+    return (f"step {step:5d}/{n_steps}  t = {t:10.4g} s  newton {result.iterations:2d}  "
+            f"|F|/R = {result.residual_norm:9.3e}  elapsed {elapsed:7.1f} s  ETA {eta:7.1f} s")
+
+
+def default_out(scenario: Scenario) -> Path:
+    return Path("results") / scenario.metadata["name"]
+
+
+def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: MPI.Comm = MPI.COMM_WORLD,
+        quiet: bool = False) -> dict:
+    """Validate, build and run ``scenario``; write its results directory; return run.json's dict.
+
+    Raises ScenarioError/PluginError (bad input, nothing written) or SolveError (the results
+    directory then holds everything up to the failure, with status ``failed``).
+    """
+    wall0 = _time.perf_counter()
+    model = prepare(scenario, registry)
+    out = Path(out) if out is not None else default_out(scenario)
+    check_out_dir(out)
+    info = {"scenario": scenario.metadata["name"], "source": scenario.source,
+            "versions": versions(), "plugins": dict(registry.plugins)}
+    results = ResultsDirectory(out, comm, info, dumps(scenario.raw))
+    handler = None
+    if comm.rank == 0:
+        handler = logging.FileHandler(out / "run.log", encoding="utf-8")
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+        log.addHandler(handler)
+        log.setLevel(logging.INFO)
+    stats = {"steps": 0, "newton_iterations": 0, "linear_iterations": 0, "max_newton_per_step": 0}
+    problem = writer = None
+    status, message = "failed", ""
+    try:
+        log.info("scenario %s on %d rank(s)", scenario.source, comm.size)
+        geometry = registry.geometries[scenario.geometry.kind].build(comm, scenario.geometry.parameters)
+        n_cells = comm.allreduce(geometry.mesh.topology.index_map(geometry.mesh.topology.dim).size_local)
+        problem = Problem(model, geometry, petsc_options(scenario))
+        n_dofs = problem.W.dofmap.index_map.size_global * problem.W.dofmap.index_map_bs
+        results.info.update(cells=n_cells, dofs=n_dofs)
+        log.info("mesh: %d cells; %d unknowns; fields %s", n_cells, n_dofs,
+                 ", ".join(f.name for f in model.fields))
+        probes = build_probes(problem, model)
+        writer = FieldOutput(problem, model, results.fields_dir)
+        results.open_probes([p.name for p in probes])
+
+        tm = scenario.time
+        start, end, dt = tm["start"], tm["end"], tm["dt"]
+        n_steps = max(1, math.ceil((end - start) / dt - 1e-9))
+        every = scenario.output["every"]
+        problem.set_time(start, dt)
+        results.probe_row(start, [p.value(comm) for p in probes])
+        writer.write(start)
+        loop0 = _time.perf_counter()
+        t_prev = start
+        for step in range(1, n_steps + 1):
+            t = min(start + step * dt, end)
+            problem.set_time(t, t - t_prev)
+            result = problem.solve(step, t)
+            problem.accept()
+            stats["steps"] = step
+            stats["newton_iterations"] += result.iterations
+            stats["linear_iterations"] += result.linear_iterations
+            stats["max_newton_per_step"] = max(stats["max_newton_per_step"], result.iterations)
+            results.probe_row(t, [p.value(comm) for p in probes])
+            if (every and step % every == 0) or step == n_steps:
+                writer.write(t)
+            line = _progress(step, n_steps, t, result, loop0)
+            log.info(line)
+            if not quiet and comm.rank == 0:
+                print(line, flush=True)
+            t_prev = t
+        status = "completed"
+    except SolveError as e:
+        message = str(e)
+        log.error(message)
+        raise
+    except KeyboardInterrupt:
+        status, message = "interrupted", "interrupted by the user"
+        raise
+    except Exception as e:  # recorded, then re-raised: a crash never reads as complete
+        message = f"{type(e).__name__}: {e}"
+        log.exception("run failed")
+        raise
+    finally:
+        if writer is not None:
+            writer.close()
+        stats["wall_time_s"] = round(_time.perf_counter() - wall0, 3)
+        results.finish(status, message, statistics=stats)
+        if comm.rank == 0 and scenario.output["plot"] and (out / "probes.csv").exists():
+            try:
+                plot_probes(out / "probes.csv", out / "probes.png", scenario.metadata["name"])
+            except Exception as e:  # a plot failure must not hide the run's own status
+                log.warning("plot failed: %s", e)
+        if problem is not None:
+            problem.destroy()
+        if handler is not None:
+            log.removeHandler(handler)
+            handler.close()
+    return results.info

@@ -1,0 +1,398 @@
+"""Scenario TOML: parsed once into frozen, typed objects, validated against the plugins' schemas.
+
+Top-level tables: ``metadata``, ``geometry``, ``discretisation``, ``phases``, ``boundary``,
+``curves``, ``time``, ``solver``, ``probes``, ``output``. Every key is checked (unknown keys
+get a did-you-mean); the values of plugin tables are checked against the parameters the
+plugins declare. Validation of what depends on the selected phases (boundary keys, probe
+quantities, state laws) is done by :func:`poroframe.model.prepare`, still before any mesh or
+form is built.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping, Sequence
+
+from poroframe.errors import ScenarioError
+from poroframe.load import INTERPOLATIONS, Curve, Value
+from poroframe.parameter import REQUIRED, Parameter, unknown_key, validate_table
+from poroframe.plugin import Registry
+
+TOP_LEVEL = ("metadata", "geometry", "discretisation", "phases", "boundary", "curves", "time",
+             "solver", "probes", "output")
+
+METADATA = (
+    Parameter("name", "-", REQUIRED, "short name of the scenario (default results directory)", str),
+    Parameter("description", "-", "", "what the scenario models", str),
+    Parameter("reference", "-", "", "source of the parameter values", str),
+)
+DISCRETISATION = (
+    Parameter("quadrature_degree", "-", 4, "quadrature degree of every integral", int, 1, 12),
+)
+TIME = (
+    Parameter("dt", "s", REQUIRED, "time step", float, 0.0, None, open_minimum=True),
+    Parameter("end", "s", REQUIRED, "final time", float, 0.0, None, open_minimum=True),
+    Parameter("start", "s", 0.0, "initial time", float),
+    Parameter("stabilisation", "s", 0.0, "rest period at the start (reference state for "
+              "normalised outputs)", float, 0.0, None),
+)
+SOLVER = (
+    Parameter("rtol", "-", 1e-9, "a step has converged when every field's residual block is below "
+              "rtol times its reference (the largest initial residual of that block so far)",
+              float, 0.0, 1.0, open_maximum=True),
+    Parameter("atol", "residual units", 0.0, "absolute floor added to each block's tolerance "
+              "(0: the blocks differ by many orders of magnitude in SI units)", float, 0.0, None),
+    Parameter("stol", "-", 0.0, "also converged when every block's Newton update is below stol "
+              "relative to that block's solution (the published incremental criterion); 0: off",
+              float, 0.0, 1.0),
+    Parameter("force_iteration", "-", True, "take at least one Newton iteration per step "
+              "(snes_force_iteration), so a tiny residual is never taken as converged", bool),
+    Parameter("max_iterations", "-", 10, "maximum Newton iterations per step", int, 1, 1000),
+    Parameter("line_search", "-", "basic", "SNES line search (basic = full Newton steps)", str,
+              choices=("basic", "bt", "l2", "cp")),
+    Parameter("linear_solver", "-", "mumps", "direct solver for each Newton correction", str,
+              choices=("mumps", "superlu_dist", "petsc")),
+)
+SOLVER_EXTRA = ("petsc",)
+OUTPUT = (
+    Parameter("every", "steps", 1, "write fields every N steps (0: only the last)", int, 0, None),
+    Parameter("plot", "-", True, "write a PNG of the probes at the end", bool),
+)
+OUTPUT_EXTRA = ("fields",)
+PROBE = (
+    Parameter("quantity", "-", REQUIRED, "field (u, u_x, p_l, ...) or phase output to probe", str),
+    Parameter("region", "-", REQUIRED, "region name of the mesh, or 'domain'", str),
+    Parameter("reduce", "-", "average", "reduction over the region", str,
+              choices=("average", "integral")),
+)
+CURVE = (
+    Parameter("interpolation", "-", "linear", "between points", str, choices=INTERPOLATIONS),
+)
+CURVE_EXTRA = ("points",)
+
+
+@dataclass(frozen=True)
+class GeometrySpec:
+    kind: str
+    parameters: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class PhaseSpec:
+    """A selected phase: its validated parameters (the chosen laws' ones included)."""
+
+    name: str
+    parameters: Mapping[str, Any]
+    laws: Mapping[str, str]          # slot key -> chosen constitutive law name
+
+
+@dataclass(frozen=True)
+class BoundarySpec:
+    """``[boundary.REGION] KEY = value``: a Dirichlet value of a field (component) or a natural
+    condition of a phase; ``value`` in the unit of that field or condition."""
+
+    region: str
+    key: str
+    value: Value
+
+
+@dataclass(frozen=True)
+class ProbeSpec:
+    name: str
+    quantity: str
+    region: str
+    reduce: str
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. ``raw`` is the TOML content as run (with ``--set`` applied)."""
+
+    source: str
+    raw: Mapping[str, Any]
+    metadata: Mapping[str, Any]
+    geometry: GeometrySpec
+    discretisation: Mapping[str, Any]
+    phases: tuple[PhaseSpec, ...]
+    boundary: tuple[BoundarySpec, ...]
+    curves: Mapping[str, Curve]
+    time: Mapping[str, Any]
+    solver: Mapping[str, Any]
+    petsc_options: Mapping[str, Any]
+    probes: tuple[ProbeSpec, ...]
+    output_fields: tuple[str, ...] | None
+    output: Mapping[str, Any]
+
+    overridden: tuple[str, ...] = ()
+
+    def blame(self, dotted: str) -> str:
+        """The source of key ``dotted``: the file, or the ``--set`` option that overrode it."""
+        return _Blame(self.source, self.overridden)(dotted)
+
+
+class _Blame:
+    """Names the file, or the ``--set`` option, that a key came from."""
+
+    def __init__(self, path: str, overridden: Sequence[str]):
+        self.path, self.overridden = path, tuple(overridden)
+
+    def __call__(self, dotted: str) -> str:
+        for o in self.overridden:
+            if dotted == o or dotted.startswith(o + ".") or o.startswith(dotted + "."):
+                return f"--set {o}"
+        return self.path
+
+
+def read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(str(path), "", "no such scenario file")
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(str(path), "", f"not valid TOML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise ScenarioError(str(path), "", f"not UTF-8 text: {e}") from None
+
+
+def apply_overrides(raw: dict, overrides: Sequence[str], source: str = "--set") -> tuple[dict, list[str]]:
+    """Apply ``TABLE.KEY=VALUE`` overrides; VALUE is read as TOML (else as a bare string)."""
+    raw = copy.deepcopy(raw)
+    paths = []
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError(source, item, "expected TABLE.KEY=VALUE")
+        dotted, text = (s.strip() for s in item.split("=", 1))
+        keys = dotted.split(".")
+        if len(keys) < 2 or not all(keys):
+            raise ScenarioError(f"--set {dotted}", dotted, "expected TABLE.KEY=VALUE with a dotted key")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        node = raw
+        for k in keys[:-1]:
+            child = node.setdefault(k, {})
+            if not isinstance(child, dict):
+                raise ScenarioError(f"--set {dotted}", dotted, f"{k!r} is a value, not a table")
+            node = child
+        node[keys[-1]] = value
+        paths.append(dotted)
+    return raw, paths
+
+
+def _table(raw: Mapping, key: str, blame: _Blame, where: str | None = None) -> dict:
+    value = raw.get(key, {})
+    where = where or key
+    if not isinstance(value, dict):
+        raise ScenarioError(blame(where), where, f"expected a table, got {value!r}")
+    return value
+
+
+def _curve(name: str, table: Mapping, blame: _Blame) -> Curve:
+    where = f"curves.{name}"
+    values = validate_table(CURVE, table, blame(where), where, extra=CURVE_EXTRA)
+    points = values.get("points")
+    if not isinstance(points, list) or not points or not all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                        for x in p) for p in points):
+        raise ScenarioError(blame(where + ".points"), where + ".points",
+                            "expected a non-empty list of [time, value] pairs of numbers")
+    times = [float(p[0]) for p in points]
+    if any(b < a for a, b in zip(times, times[1:])):
+        raise ScenarioError(blame(where + ".points"), where + ".points", "times must not decrease")
+    if any(a == b == c for a, b, c in zip(times, times[1:], times[2:])):
+        raise ScenarioError(blame(where + ".points"), where + ".points",
+                            "at most two points may share a time (a jump)")
+    return Curve(tuple(times), tuple(float(p[1]) for p in points), values["interpolation"])
+
+
+def value_spec(value: Any, curves: Mapping[str, Curve], source: str, where: str) -> Value:
+    """A number, a curve name, or ``{curve = NAME, scale = x}``."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return Value(Curve.constant(value), 1.0, f"{value:g}")
+    if isinstance(value, dict):
+        allowed = {"curve", "scale"}
+        for k in value:
+            if k not in allowed:
+                raise unknown_key(source, where, k, allowed)
+        scale = value.get("scale", 1.0)
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)):
+            raise ScenarioError(source, where + ".scale", f"expected a number, got {scale!r}")
+        name = value.get("curve")
+    else:
+        name, scale = value, 1.0
+    if not isinstance(name, str):
+        raise ScenarioError(source, where, f"expected a number, a curve name or {{curve = NAME, "
+                                           f"scale = x}}, got {value!r}")
+    if name not in curves:
+        raise ScenarioError(
+            source, where, f"unknown curve {name!r}; curves defined in [curves]: "
+                           f"{', '.join(sorted(curves)) or 'none'}")
+    return Value(curves[name], float(scale), f"{scale:g}*{name}" if scale != 1 else name)
+
+
+def _phase(name: str, table: Mapping, registry: Registry, blame: _Blame) -> PhaseSpec:
+    where = f"phases.{name}"
+    phase_type = registry.phases[name]
+    chosen: dict[str, str] = {}
+    law_parameters: list[Parameter] = []
+    for slot in phase_type.slots:
+        options = registry.laws_of_kind(slot.kind)
+        law_name = table.get(slot.key, slot.default)
+        if law_name not in options:
+            raise ScenarioError(blame(f"{where}.{slot.key}"), f"{where}.{slot.key}",
+                                f"unknown {slot.kind} law {law_name!r}; registered: "
+                                f"{', '.join(sorted(options)) or 'none'}")
+        chosen[slot.key] = law_name
+        law_parameters.extend(options[law_name].parameters)
+    parameters = tuple(phase_type.parameters) + tuple(law_parameters)
+    values = validate_table(parameters, table, blame(where), where,
+                            extra=tuple(s.key for s in phase_type.slots))
+    return PhaseSpec(name, values, MappingProxyType(chosen))
+
+
+def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] = ()) -> Scenario:
+    """Validate the TOML content ``raw`` (from file ``source``) into a :class:`Scenario`."""
+    blame = _Blame(source, overridden)
+    for key in raw:
+        if key not in TOP_LEVEL:
+            raise unknown_key(blame(key), "", key, TOP_LEVEL)
+    metadata = validate_table(METADATA, _table(raw, "metadata", blame), blame("metadata"), "metadata")
+
+    # geometry
+    g = dict(_table(raw, "geometry", blame))
+    kind = g.pop("kind", None)
+    if kind is None:
+        raise ScenarioError(blame("geometry.kind"), "geometry.kind",
+                            f"missing; allowed: {', '.join(sorted(registry.geometries))}")
+    if kind not in registry.geometries:
+        raise ScenarioError(
+            blame("geometry.kind"), "geometry.kind",
+            f"unknown geometry kind {kind!r}; registered: {', '.join(sorted(registry.geometries))}")
+    gtype = registry.geometries[kind]
+    gparams = validate_table(gtype.parameters, g, blame("geometry"), "geometry")
+    geometry = GeometrySpec(kind, gparams)
+
+    discretisation = validate_table(DISCRETISATION, _table(raw, "discretisation", blame),
+                                    blame("discretisation"), "discretisation")
+
+    # phases
+    phases_raw = _table(raw, "phases", blame)
+    if not phases_raw:
+        raise ScenarioError(blame("phases"), "phases",
+                            f"no phase selected; registered phases: {', '.join(sorted(registry.phases))}")
+    phases = []
+    for name, table in phases_raw.items():
+        if name not in registry.phases:
+            raise ScenarioError(
+                blame(f"phases.{name}"), f"phases.{name}",
+                f"unknown phase {name!r}; registered phases: {', '.join(sorted(registry.phases))}"
+                + _did_you_mean(name, registry.phases))
+        if not isinstance(table, dict):
+            raise ScenarioError(blame(f"phases.{name}"), f"phases.{name}", f"expected a table, got {table!r}")
+        phases.append(_phase(name, table, registry, blame))
+
+    # curves, then everything that may refer to them
+    curves = {name: _curve(name, _table(raw["curves"], name, blame, f"curves.{name}"), blame)
+              for name in _table(raw, "curves", blame)}
+    boundary = []
+    for region, table in _table(raw, "boundary", blame).items():
+        where = f"boundary.{region}"
+        if not isinstance(table, dict):
+            raise ScenarioError(blame(where), where, f"expected a table of conditions, got {table!r}")
+        for key, value in table.items():
+            boundary.append(BoundarySpec(region, key, value_spec(value, curves, blame(f"{where}.{key}"),
+                                                                 f"{where}.{key}")))
+
+    time = validate_table(TIME, _table(raw, "time", blame), blame("time"), "time")
+    if time["end"] <= time["start"]:
+        raise ScenarioError(blame("time.end"), "time.end",
+                            f"end ({time['end']:g} s) must be after start ({time['start']:g} s)")
+    if time["dt"] > time["end"] - time["start"]:
+        raise ScenarioError(blame("time.dt"), "time.dt",
+                            f"dt ({time['dt']:g} s) is longer than the simulated interval")
+
+    solver_raw = _table(raw, "solver", blame)
+    solver = validate_table(SOLVER, solver_raw, blame("solver"), "solver", extra=SOLVER_EXTRA)
+    petsc = solver.get("petsc", {})
+    if not isinstance(petsc, dict) or not all(isinstance(v, (str, int, float, bool)) for v in petsc.values()):
+        raise ScenarioError(blame("solver.petsc"), "solver.petsc",
+                            "expected a table of PETSc options (name = string, number or boolean)")
+
+    probes = []
+    for name, table in _table(raw, "probes", blame).items():
+        where = f"probes.{name}"
+        if not isinstance(table, dict):
+            raise ScenarioError(blame(where), where, f"expected a table, got {table!r}")
+        values = validate_table(PROBE, table, blame(where), where)
+        probes.append(ProbeSpec(name, values["quantity"], values["region"], values["reduce"]))
+
+    output = validate_table(OUTPUT, _table(raw, "output", blame), blame("output"), "output",
+                            extra=OUTPUT_EXTRA)
+    fields = output.get("fields")
+    if fields is not None and (not isinstance(fields, list) or not all(isinstance(f, str) for f in fields)):
+        raise ScenarioError(blame("output.fields"), "output.fields", "expected a list of names")
+
+    return Scenario(source, MappingProxyType(raw), metadata, geometry, discretisation, tuple(phases),
+                    tuple(boundary), MappingProxyType(curves), time, solver,
+                    MappingProxyType(dict(petsc)), tuple(probes),
+                    tuple(fields) if fields is not None else None, output, tuple(overridden))
+
+
+def _did_you_mean(name: str, options) -> str:
+    import difflib
+    hint = difflib.get_close_matches(name, list(options), n=1)
+    return f" (did you mean {hint[0]!r}?)" if hint else ""
+
+
+def load(path: str | Path, registry: Registry, overrides: Sequence[str] = ()) -> Scenario:
+    """Read, override and validate a scenario file."""
+    raw = read_toml(path)
+    raw, overridden = apply_overrides(raw, overrides)
+    return parse(raw, str(path), registry, overridden)
+
+
+def dumps(raw: Mapping[str, Any]) -> str:
+    """TOML text of ``raw`` (tables of scalars, lists, and nested tables)."""
+    lines: list[str] = []
+
+    def scalar(v) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(scalar(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{_key(k)} = {scalar(x)}" for k, x in v.items()) + " }"
+        raise TypeError(f"cannot write {v!r} as TOML")
+
+    def table(prefix: str, t: Mapping) -> None:
+        plain = {k: v for k, v in t.items() if not isinstance(v, dict) or _inline(v)}
+        nested = {k: v for k, v in t.items() if isinstance(v, dict) and not _inline(v)}
+        if prefix and (plain or not nested):
+            lines.append(f"\n[{prefix}]")
+        for k, v in plain.items():
+            lines.append(f"{_key(k)} = {scalar(v)}")
+        for k, v in nested.items():
+            table(f"{prefix}.{_key(k)}" if prefix else _key(k), v)
+
+    table("", raw)
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _inline(d: Mapping) -> bool:
+    return bool(d) and all(not isinstance(v, dict) for v in d.values()) and len(d) <= 3 and \
+        any(k in d for k in ("curve", "scale"))
+
+
+def _key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else '"' + k + '"'
