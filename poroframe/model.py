@@ -74,11 +74,11 @@ def _known_providers(registry: Registry) -> dict[str, set[str]]:
     known: dict[str, set[str]] = {}
     for name, phase_type in registry.phases.items():
         try:
-            defaults = {p.name: p.default for p in phase_type.parameters}
+            defaults = {p.name: p.example() for p in phase_type.parameters}
             laws = {}
             for slot in phase_type.slots:
                 law = registry.laws[(slot.kind, slot.default)]
-                defaults.update({p.name: p.default for p in law.parameters})
+                defaults.update({p.name: p.example() for p in law.parameters})
                 laws[slot.key] = law.build(defaults)
             phase = phase_type.build(defaults, laws)
         except Exception:  # a phase that needs required parameters gives no hint
@@ -105,10 +105,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
     regions = gtype.regions(scenario.geometry.parameters, scenario.blame("geometry"))
     gdim = max(r.dim for r in regions.values())
 
-    try:
-        phases = build_phases(scenario, registry)
-    except ScenarioError:
-        raise
+    phases = build_phases(scenario, registry)
     fields = _unique(((p.name, f.name, f) for p in phases for f in p.fields), "field")
     naturals = _unique(((p.name, c.name, c) for p in phases for c in p.natural_conditions),
                        "natural boundary condition")
@@ -122,7 +119,10 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             if term.equation not in fields:
                 raise PluginError(f"phase {p.name!r} adds a term to equation {term.equation!r}, but no "
                                   f"selected phase has that field (fields: {', '.join(fields)})")
-    laws = resolve_laws(phases, _known_providers(registry))
+    try:
+        laws = resolve_laws(phases, _known_providers(registry))
+    except PluginError as e:  # the scenario selected phases that do not work together
+        raise ScenarioError(scenario.blame("phases"), "phases", str(e)) from None
 
     # initial values: a declared override wins
     initial: dict[str, float] = {}

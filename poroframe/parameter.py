@@ -57,6 +57,16 @@ class Parameter:
         right = ")" if self.open_maximum or self.maximum is None else "]"
         return f"a {self.kind.__name__} in {left}{lo}, {hi}{right}"
 
+    def example(self) -> Any:
+        """The default, or for a required parameter some valid value (for introspection)."""
+        if self.default is not REQUIRED:
+            return self.default
+        if self.choices:
+            return self.choices[0]
+        lo = self.minimum if self.minimum is not None else (self.maximum - 1 if self.maximum is not None else 0)
+        hi = self.maximum if self.maximum is not None else lo + 2
+        return self.kind((lo + hi) / 2) if self.kind in (int, float) else self.kind()
+
     def validate(self, value: Any, source: str, where: str) -> Any:
         """Return ``value`` converted to ``kind``, or raise :class:`ScenarioError`."""
         def bad(why: str) -> ScenarioError:

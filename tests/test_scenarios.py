@@ -1,0 +1,50 @@
+"""Every scenario in scenarios/ runs, on a short protocol, serially and on 2 MPI ranks, with the
+same probes to 1e-8 relative."""
+
+import json
+import tomllib
+
+import numpy as np
+import pytest
+
+from tests.helpers import SCENARIOS, read_probes, run_cli
+
+pytestmark = pytest.mark.mpi
+FILES = sorted(SCENARIOS.glob("*.toml"))
+
+
+def short(path):
+    t = tomllib.loads(path.read_text())["time"]
+    end = min(t["end"], t.get("start", 0.0) + 40 * t["dt"])
+    return ["--set", f"time.end={end}", "--set", "output.every=0"]
+
+
+def assert_same_probes(a, b, rtol=1e-8):
+    assert list(a) == list(b)
+    for name in a:
+        scale = max(np.max(np.abs(a[name])), 1e-300)
+        np.testing.assert_allclose(b[name], a[name], rtol=rtol, atol=rtol * scale, err_msg=name)
+
+
+@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+def test_scenario_serial_and_two_ranks(path, tmp_path):
+    results = []
+    for ranks in (1, 2):
+        out = tmp_path / f"r{ranks}"
+        r = run_cli(["run", path, "--out", out, "--quiet", *short(path)], ranks=ranks)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert json.loads((out / "run.json").read_text())["ranks"] == ranks
+        results.append(read_probes(out))
+    assert_same_probes(*results)
+
+
+def test_terzaghi_full_protocol_one_and_two_ranks(tmp_path):
+    results = []
+    for ranks in (1, 2):
+        out = tmp_path / f"r{ranks}"
+        r = run_cli(["run", SCENARIOS / "terzaghi_column.toml", "--out", out, "--quiet",
+                     "--set", "output.every=0"], ranks=ranks)
+        assert r.returncode == 0, r.stderr[-3000:]
+        results.append(read_probes(out))
+    assert len(results[0]["time"]) == 291
+    assert_same_probes(*results)
