@@ -46,9 +46,10 @@ SOLVER = (
               float, 0.0, 1.0, open_maximum=True),
     Parameter("atol", "residual units", 0.0, "absolute floor added to each block's tolerance "
               "(0: the blocks differ by many orders of magnitude in SI units)", float, 0.0, None),
-    Parameter("stol", "-", 0.0, "also converged when every block's Newton update is below stol "
-              "relative to that block's solution (the published incremental criterion); 0: off",
-              float, 0.0, 1.0),
+    Parameter("stol", "-", 1e-8, "also converged when every block's Newton update is below stol "
+              "relative to that block's solution (the published incremental criterion; with Newton's "
+              "quadratic convergence 1e-8 leaves an error near 1e-16; catches residuals stuck at "
+              "round-off); 0: off", float, 0.0, 1.0),
     Parameter("force_iteration", "-", True, "take at least one Newton iteration per step "
               "(snes_force_iteration), so a tiny residual is never taken as converged", bool),
     Parameter("max_iterations", "-", 10, "maximum Newton iterations per step", int, 1, 1000),
