@@ -71,7 +71,7 @@ def test_quiet_run_prints_no_progress(tmp_path, capsys):
 
 def test_failed_solve_says_where_and_keeps_what_was_computed(tmp_path, capsys):
     out = tmp_path / "fail"
-    code = main(["run", str(TERZAGHI), "--out", str(out), "--quiet", "--set", "solver.rtol=1e-300",
+    code = main(["run", str(TERZAGHI), "--out", str(out), "--quiet", "--set", "solver.rtol=1e-300", "--set", "solver.stol=0",
                  "--set", "solver.max_iterations=3"])
     assert code == 1
     err = capsys.readouterr().err

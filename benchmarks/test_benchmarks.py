@@ -1,0 +1,13 @@
+"""Benchmarks, run only by ``make bench`` (marker ``benchmark``)."""
+
+import pytest
+
+pytestmark = pytest.mark.benchmark
+
+
+def test_terzaghi_speed_error(tmp_path):
+    from benchmarks import terzaghi_speed_error
+
+    rows = terzaghi_speed_error.main([])
+    finest = min(rows, key=lambda r: r["err_p_bottom"])
+    assert finest["err_p_bottom"] < 0.005
