@@ -22,10 +22,11 @@ def _registry():
 
 
 def _load(args):
-    from poroframe import scenario
+    """The registry and the validated scenarios [(label, Scenario)] (one unless [sweep])."""
+    from poroframe.sweep import load_all
 
     registry = _registry()
-    return registry, scenario.load(args.file, registry, args.set or ())
+    return registry, load_all(args.file, registry, args.set or ())
 
 
 def cmd_version(args) -> int:
@@ -51,22 +52,32 @@ def cmd_plugins(args) -> int:
 def cmd_check(args) -> int:
     from poroframe.model import prepare
 
-    registry, sc = _load(args)
-    model = prepare(sc, registry)
-    print(f"{args.file}: ok — phases {', '.join(p.name for p in model.phases)}; fields "
-          f"{', '.join(f.name for f in model.fields)}; {len(model.dirichlet)} Dirichlet and "
-          f"{len(model.natural)} natural conditions; {len(sc.probes)} probes")
+    registry, scenarios = _load(args)
+    for label, sc in scenarios:
+        model = prepare(sc, registry)
+        print(f"{args.file}{' [' + label + ']' if label else ''}: ok — phases "
+              f"{', '.join(p.name for p in model.phases)}; fields {', '.join(f.name for f in model.fields)}; "
+              f"{len(model.dirichlet)} Dirichlet and {len(model.natural)} natural conditions; "
+              f"{len(sc.probes)} probes")
     return EXIT_OK
 
 
 def cmd_run(args) -> int:
     from poroframe.run import default_out, run
 
-    registry, sc = _load(args)
-    out = Path(args.out) if args.out else default_out(sc)
-    info = run(sc, registry, out, quiet=args.quiet)
     from mpi4py import MPI
 
+    from poroframe.sweep import run_sweep
+
+    registry, scenarios = _load(args)
+    out = Path(args.out) if args.out else default_out(scenarios[0][1])
+    if len(scenarios) > 1 or scenarios[0][0]:
+        summary = run_sweep(scenarios, registry, out, quiet=args.quiet)
+        if MPI.COMM_WORLD.rank == 0:
+            print(f"poroframe: sweep {summary['status']} ({len(scenarios)} variants); results in {out}/, "
+                  f"all variants in {out}/sweep.png")
+        return EXIT_OK
+    info = run(scenarios[0][1], registry, out, quiet=args.quiet)
     if MPI.COMM_WORLD.rank == 0:
         print(f"poroframe: {info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {out}/")
     return EXIT_OK

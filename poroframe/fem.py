@@ -116,6 +116,31 @@ class Interpolator:
         self.target.x.scatter_forward()
 
 
+class MeshMover:
+    """Moves the mesh nodes by the increment of a displacement field (updated geometry)."""
+
+    def __init__(self, domain, V_displacement):
+        self._domain = domain
+        gdim = domain.geometry.dim
+        self._V = fem.functionspace(domain, ("Lagrange", domain.geometry.cmap.degree, (gdim,)))
+        self._increment = fem.Function(V_displacement)
+        self._nodal = fem.Function(self._V)
+        nodes = np.asarray(domain.geometry.dofmap).reshape(-1)
+        dofs = np.asarray(self._V.dofmap.list).reshape(-1)
+        self._dof_of_node = np.empty(domain.geometry.x.shape[0], dtype=np.int64)
+        self._dof_of_node[nodes] = dofs  # same reference node order: same element degree
+        self._gdim = gdim
+
+    def move(self, current: np.ndarray, previous: np.ndarray) -> None:
+        """Add (current − previous) [m], given as arrays on V_displacement's dofs, to the nodes."""
+        self._increment.x.array[:] = current - previous
+        self._increment.x.scatter_forward()
+        self._nodal.interpolate(self._increment)
+        self._nodal.x.scatter_forward()
+        values = self._nodal.x.array.reshape(-1, self._gdim)
+        self._domain.geometry.x[:, : self._gdim] += values[self._dof_of_node]
+
+
 # ----------------------------------------------------------------------------- boundary conditions
 def facets_of(facet_tags, tag: int) -> np.ndarray:
     return facet_tags.find(tag)

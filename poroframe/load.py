@@ -52,11 +52,17 @@ class Curve:
 
 @dataclass(frozen=True)
 class Value:
-    """A boundary or load value: ``scale · curve(t)`` (a constant is a one-point curve)."""
+    """A boundary or load value: ``offset + scale · curve(t)`` (a constant is a one-point curve).
+
+    ``from_initial`` marks a value relative to the field's initial state (``"initial"`` in a
+    scenario); the model then sets ``offset`` to that initial value.
+    """
 
     curve: Curve
     scale: float = 1.0
     label: str = ""
+    from_initial: bool = False
+    offset: float = 0.0
 
     def __call__(self, t: float) -> float:
-        return self.scale * self.curve(t)
+        return self.offset + self.scale * self.curve(t)

@@ -8,6 +8,7 @@ fields, regions) against what those phases declare. It builds no mesh and no for
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -54,6 +55,7 @@ class Model:
     natural: tuple[NaturalSpec, ...]
     initial: Mapping[str, float]
     quantities: tuple[str, ...]
+    active_internal: frozenset[str] = frozenset()
 
     def field_index(self, name: str) -> int:
         return [f.name for f in self.fields].index(name)
@@ -160,8 +162,14 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
         region = regions[bc.region]
         if bc.key in dirichlet_keys:
             field, component = dirichlet_keys[bc.key]
-            dirichlet.append(DirichletSpec(region, field, component, bc.value))
+            value = bc.value
+            if value.from_initial:
+                value = dataclasses.replace(value, offset=initial.get(field, 0.0))
+            dirichlet.append(DirichletSpec(region, field, component, value))
         elif bc.key in naturals:
+            if bc.value.from_initial:
+                raise ScenarioError(scenario.blame(f"{where}.{bc.key}"), f"{where}.{bc.key}",
+                                    "'initial' is only allowed for a field's Dirichlet value")
             natural.append(NaturalSpec(region, naturals[bc.key], bc.value))
         else:
             allowed = sorted(dirichlet_keys) + sorted(naturals)
@@ -202,8 +210,37 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             raise ScenarioError(scenario.blame("output.fields"), "output.fields",
                                 f"unknown field {name!r}; available: {', '.join(whole)}" + _hint(name, whole))
 
+    if scenario.geometry.motion == "updated" and not any(f.moves_mesh for f in fields.values()):
+        raise ScenarioError(scenario.blame("geometry.motion"), "geometry.motion",
+                            "'updated' needs a displacement field that moves the mesh; the selected "
+                            "phases have none (select a solid)")
+
+    requested = {p.quantity for p in scenario.probes} | set(scenario.output_fields or ())
+    active = _active_internal(phases, laws, outputs, internals, requested)
     return Model(scenario, phases, tuple(fields.values()), laws, regions, gdim, tuple(dirichlet),
-                 tuple(natural), MappingProxyType(initial), tuple(quantities))
+                 tuple(natural), MappingProxyType(initial), tuple(quantities), active)
+
+
+def _active_internal(phases, laws, outputs, internals, requested) -> frozenset[str]:
+    """Internal variables the run needs: exposed through a law that terms, requested outputs or
+    other needed internal variables use (transitively), or requested themselves."""
+    needed: set[str] = set()
+    stack = [r for p in phases for t in p.terms for r in t.requires + t.optional if r in laws]
+    stack += [r for name in requested if name in outputs for r in outputs[name].requires]
+    active = {name for name in requested if name in internals}
+    stack += [r for name in active for r in internals[name].requires]
+    by_law = {v.law: v for v in internals.values()}
+    while stack:
+        name = stack.pop()
+        if name in needed:
+            continue
+        needed.add(name)
+        if name in laws:
+            stack.extend(laws[name].law.requires)
+        if name in by_law and by_law[name].name not in active:
+            active.add(by_law[name].name)
+            stack.extend(by_law[name].requires)
+    return frozenset(active)
 
 
 def _hint(name: str, options) -> str:

@@ -31,6 +31,8 @@ class Field:
         degree: Lagrange degree.
         shape: ``"scalar"`` or ``"vector"`` (one component per space dimension).
         family: basix family name.
+        moves_mesh: with ``[geometry] motion = "updated"`` the mesh is moved by this field's
+            increment after each step (a displacement) [m].
     """
 
     name: str
@@ -39,6 +41,7 @@ class Field:
     degree: int = 1
     shape: str = SCALAR
     family: str = "Lagrange"
+    moves_mesh: bool = False
 
 
 @dataclass(frozen=True)
@@ -61,12 +64,17 @@ class Law:
 
 @dataclass(frozen=True)
 class Term:
-    """A residual term ``build(state) -> ufl.Form`` of the equation tested by field ``equation``."""
+    """A residual term ``build(state) -> ufl.Form`` of the equation tested by field ``equation``.
+
+    ``optional`` names laws the term uses when some selected phase provides them
+    (``state.has_law(name)`` tells); their absence is not an error.
+    """
 
     equation: str
     build: Callable[[Any], Any]
     description: str
     requires: tuple[str, ...] = ()
+    optional: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -100,7 +108,9 @@ class InternalVariable:
 
     During a step ``state.field(name)`` is the value after the previous step; after the step the
     core interpolates ``update(state)`` (built with the new unknowns) into it. Discretised as
-    discontinuous Lagrange of ``degree``.
+    discontinuous Lagrange of ``degree``. ``law`` is the state law through which the phase
+    exposes it: the core creates the variable only when that law (or the variable itself, as a
+    probe or output) is used by the run, so a scene pays for no internal state it does not need.
     """
 
     name: str
@@ -108,6 +118,7 @@ class InternalVariable:
     description: str
     initial: float
     update: Callable[[Any], Any]
+    law: str
     requires: tuple[str, ...] = ()
     degree: int = 0
 
@@ -161,6 +172,8 @@ class PhaseType:
     parameters: tuple[Parameter, ...]
     build: Callable[[Mapping[str, Any], Mapping[str, Any]], Phase]
     slots: tuple[LawSlot, ...] = ()
+    check: Callable[[Mapping[str, Any]], list[tuple[str, str]]] = lambda parameters: []
+    """``check(parameters)`` -> [(key, what is wrong)] for constraints between parameters."""
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,8 @@ class Problem:
         self.internal = []
         for phase in model.phases:
             for var in phase.internal:
+                if var.name not in model.active_internal:
+                    continue
                 f = fem.function(fem.dg_space(domain, var.degree), var.name)
                 f.x.array[:] = var.initial
                 fields[var.name] = previous_fields[var.name] = f
@@ -89,7 +91,8 @@ class Problem:
         for phase in model.phases:
             for term in phase.terms:
                 who = f"a term of equation {term.equation!r} in phase {phase.name!r}"
-                residual += term.build(self.state.restricted(term.requires, who))
+                present = tuple(n for n in term.optional if n in model.laws)
+                residual += term.build(self.state.restricted(term.requires + present, who))
 
         # time-dependent values: one constant per condition, updated by set_time
         self._values: list[tuple[Any, Callable[[float], float]]] = []
@@ -123,6 +126,11 @@ class Problem:
             self._updates.append((fem.Interpolator(scratch, expr), scratch, f))
 
         self._sub_dofs = [np.asarray(fem.collapse(fem.subspace(self.W, n, i))[1]) for i in range(n)]
+        self._mover = None
+        if model.scenario.geometry.motion == "updated":
+            i = next(i for i, f in enumerate(model.fields) if f.moves_mesh)
+            V_u, _ = fem.collapse(fem.subspace(self.W, n, i))
+            self._mover = (fem.MeshMover(domain, V_u), self._sub_dofs[i])
         s = model.scenario.solver
         self.solver = fem.NewtonSolver(residual, self.w, self.bcs, solver_options, self._sub_dofs,
                                        rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
@@ -177,6 +185,9 @@ class Problem:
         for interpolate, scratch, target in self._updates:
             interpolate()
             target.x.array[:] = scratch.x.array
+        if self._mover is not None:
+            mover, dofs = self._mover
+            mover.move(self.w.x.array[dofs], self.w_prev.x.array[dofs])
         self.w_prev.x.array[:] = self.w.x.array
 
     def _non_finite_fields(self) -> list[str]:

@@ -41,13 +41,16 @@ def petsc_options(scenario: Scenario) -> dict:
 
 @dataclass(frozen=True)
 class Probe:
+    """A reduction over a region; an average's numerator and denominator are each summed over
+    ranks before the division (the denominator is reassembled: the mesh may move)."""
+
     name: str
     numerator: object
-    denominator: float | None   # None: an integral, not an average
+    denominator: object | None   # None: an integral, not an average
 
     def value(self, comm) -> float:
         total = fem.assemble_global(self.numerator, comm)
-        return total if self.denominator is None else total / self.denominator
+        return total if self.denominator is None else total / fem.assemble_global(self.denominator, comm)
 
 
 def build_probes(problem: Problem, model: Model) -> list[Probe]:
@@ -65,9 +68,8 @@ def build_probes(problem: Problem, model: Model) -> list[Probe]:
         numerator = fem.compile_form(expr * measure)
         denominator = None
         if spec.reduce == "average":
-            one = fem.constant(m.mesh, 1.0)
-            denominator = fem.assemble_global(fem.compile_form(one * measure), problem.comm)
-            if denominator <= 0:
+            denominator = fem.compile_form(fem.constant(m.mesh, 1.0) * measure)
+            if fem.assemble_global(denominator, problem.comm) <= 0:
                 raise PoroframeError(f"probe {spec.name!r}: region {spec.region!r} has zero measure")
         probes.append(Probe(spec.name, numerator, denominator))
     return probes

@@ -23,7 +23,7 @@ from poroframe.parameter import REQUIRED, Parameter, unknown_key, validate_table
 from poroframe.plugin import Registry
 
 TOP_LEVEL = ("metadata", "geometry", "discretisation", "phases", "boundary", "curves", "time",
-             "solver", "probes", "output")
+             "solver", "probes", "output", "sweep")
 
 METADATA = (
     Parameter("name", "-", REQUIRED, "short name of the scenario (default results directory)", str),
@@ -76,10 +76,17 @@ CURVE = (
 CURVE_EXTRA = ("points",)
 
 
+MOTIONS = ("fixed", "updated")
+
+
 @dataclass(frozen=True)
 class GeometrySpec:
+    """``motion``: ``fixed`` (small strain on the reference mesh) or ``updated`` (the mesh is
+    moved by each step's displacement increment, as the published runs did)."""
+
     kind: str
     parameters: Mapping[str, Any]
+    motion: str = "fixed"
 
 
 @dataclass(frozen=True)
@@ -214,9 +221,12 @@ def _curve(name: str, table: Mapping, blame: _Blame) -> Curve:
 
 
 def value_spec(value: Any, curves: Mapping[str, Curve], source: str, where: str) -> Value:
-    """A number, a curve name, or ``{curve = NAME, scale = x}``."""
+    """A number, ``"initial"`` (the field's initial value), a curve name, or
+    ``{curve = NAME, scale = x}``."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return Value(Curve.constant(value), 1.0, f"{value:g}")
+    if value == "initial":
+        return Value(Curve.constant(0.0), 1.0, "initial", from_initial=True)
     if isinstance(value, dict):
         allowed = {"curve", "scale"}
         for k in value:
@@ -255,6 +265,8 @@ def _phase(name: str, table: Mapping, registry: Registry, blame: _Blame) -> Phas
     parameters = tuple(phase_type.parameters) + tuple(law_parameters)
     values = validate_table(parameters, table, blame(where), where,
                             extra=tuple(s.key for s in phase_type.slots))
+    for key, message in phase_type.check(values):
+        raise ScenarioError(blame(f"{where}.{key}"), f"{where}.{key}", message)
     return PhaseSpec(name, values, MappingProxyType(chosen))
 
 
@@ -264,6 +276,9 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     for key in raw:
         if key not in TOP_LEVEL:
             raise unknown_key(blame(key), "", key, TOP_LEVEL)
+    if "sweep" in raw:
+        raise ScenarioError(blame("sweep"), "sweep", "a sweep is expanded by poroframe.sweep.load_all "
+                                                     "before parsing")
     metadata = validate_table(METADATA, _table(raw, "metadata", blame), blame("metadata"), "metadata")
 
     # geometry
@@ -277,8 +292,10 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
             blame("geometry.kind"), "geometry.kind",
             f"unknown geometry kind {kind!r}; registered: {', '.join(sorted(registry.geometries))}")
     gtype = registry.geometries[kind]
+    motion = Parameter("motion", "-", "fixed", "mesh motion", str, choices=MOTIONS).validate(
+        g.pop("motion", "fixed"), blame("geometry.motion"), "geometry.motion")
     gparams = validate_table(gtype.parameters, g, blame("geometry"), "geometry")
-    geometry = GeometrySpec(kind, gparams)
+    geometry = GeometrySpec(kind, gparams, motion)
 
     discretisation = validate_table(DISCRETISATION, _table(raw, "discretisation", blame),
                                     blame("discretisation"), "discretisation")

@@ -135,6 +135,10 @@ class State:
     def has_field(self, name: str) -> bool:
         return name in self._fields
 
+    def has_law(self, name: str) -> bool:
+        """Whether law ``name`` is provided in this run (for optional requirements)."""
+        return name in self._laws
+
     def law(self, name: str):
         if self._allowed is not None and name not in self._allowed:
             raise PluginError(f"{self._who} uses state law {name!r} without declaring it in "

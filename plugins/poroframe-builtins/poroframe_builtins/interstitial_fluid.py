@@ -1,16 +1,30 @@
-"""Phase ``interstitial_fluid``: Darcy flow of the interstitial fluid (IF) in a mono-phasic
-interstitium, with incompressible constituents (Biot coefficient 1, no storage).
+"""Phase ``interstitial_fluid``: the interstitium and Darcy flow of its interstitial fluid (IF),
+incompressible constituents (Biot coefficient 1, no storage).
 
 Unknown: IF pressure p_l [Pa], Lagrange degree 1.
 
-Residual (test function q_l), MODEL.md "IF" without the cell terms::
+Residual (test function q_l), MODEL.md "IF" (the mixture's volume balance), mono-phasic part::
 
     ∫ (k_l/μ_l) ∇p_l·∇q_l dΩ + ∫ (∇·u − ∇·u_n)/Δt q_l dΩ = 0
 
-Provides ``interstitium.solid_pressure`` p_s = p_l [Pa] (a cell phase overrides it with
-p_l − S_c·p_lc), ``interstitial_fluid.mobility`` k_l/μ_l [m^2/(Pa s)] and
-``interstitial_fluid.darcy_flux`` −(k_l/μ_l)∇p_l [m/s]. Requires ``solid.volumetric_strain``.
-Unprescribed boundaries are impermeable (natural no-flux condition).
+(the cell and vascular phases add their flux terms to this equation).
+
+Internal variable ``eps``, the extravascular porosity ε [-], updated after each step from the
+displacement increment Δu and the vascular porosity ε_b (MODEL.md), clamped to
+[porosity_min, porosity_max]::
+
+    ε_{n+1} = (ε_n + ε_b,n − ε_b,n+1 (1 + ∇·Δu) + ∇·Δu) / (1 + ∇·Δu)
+
+Provides:
+- ``interstitium.solid_pressure`` p_s = p_l [Pa] (the cells override it with p_l − S_c·p_lc);
+- ``interstitium.solid_pressure_increment`` Δp_s = p_l − p_l,n [Pa] (overridden likewise);
+- ``interstitium.cell_saturation`` S_c = 0 (no cells in the pores; overridden by the cells);
+- ``interstitium.porosity`` ε [-]; ``mixture.vascular_porosity`` ε_b = 0 (no vessels;
+  overridden by the vascular phase);
+- ``interstitial_fluid.mobility`` k_l/μ_l [m^2/(Pa s)], ``interstitial_fluid.darcy_flux``
+  −(k_l/μ_l)∇p_l [m/s].
+Requires ``solid.volumetric_strain``. Boundaries without a condition are impermeable.
+Outputs: ``p_s``, ``q_l``, ``eps``, ``eps_l`` = (1 − S_c)·ε (IF volume fraction).
 """
 
 from __future__ import annotations
@@ -19,7 +33,7 @@ import ufl
 
 from poroframe.hookspecs import hookimpl
 from poroframe.parameter import Parameter
-from poroframe.phase import Field, Initial, Law, Output, Phase, PhaseType, Term
+from poroframe.phase import Field, Initial, InternalVariable, Law, Output, Phase, PhaseType, Term
 
 PARAMETERS = (
     Parameter("permeability", "m^2", 1e-14, "intrinsic permeability k_l of the interstitium",
@@ -27,19 +41,40 @@ PARAMETERS = (
     Parameter("viscosity", "Pa s", 1.0, "dynamic viscosity μ_l of the IF", float, 0.0, None,
               open_minimum=True),
     Parameter("initial_pressure", "Pa", 0.0, "initial IF pressure p_l0", float),
+    Parameter("porosity", "-", 0.5, "initial extravascular porosity ε0 (IF + cells)", float,
+              0.0, 1.0, open_minimum=True, open_maximum=True),
+    Parameter("porosity_min", "-", 0.01, "lower clamp of ε", float, 0.0, 1.0, open_maximum=True),
+    Parameter("porosity_max", "-", 0.99, "upper clamp of ε", float, 0.0, 1.0, open_minimum=True),
     Parameter("degree", "-", 1, "Lagrange degree of p_l", int, 1, 3),
 )
 STRAIN = "solid.volumetric_strain"
 MOBILITY = "interstitial_fluid.mobility"
+POROSITY = "interstitium.porosity"
+VASCULAR = "mixture.vascular_porosity"
+CELLS = "interstitium.cell_saturation"
+
+
+def check(p):
+    if not p["porosity_min"] < p["porosity"] < p["porosity_max"]:
+        return [("porosity", f"must lie between porosity_min ({p['porosity_min']:g}) and "
+                             f"porosity_max ({p['porosity_max']:g}), got {p['porosity']:g}")]
+    return []
 
 
 def build(parameters, laws) -> Phase:
     mobility = parameters["permeability"] / parameters["viscosity"]
+    eps_min, eps_max = parameters["porosity_min"], parameters["porosity_max"]
 
     def mass(state):
         p, q, m = state.field("p_l"), state.test("p_l"), state.measures
         rate = (state.law(STRAIN) - state.previous.law(STRAIN)) / m.dt
         return state.law(MOBILITY) * ufl.dot(ufl.grad(p), ufl.grad(q)) * m.dx + rate * q * m.dx
+
+    def porosity_update(state):
+        d = state.law(STRAIN) - state.previous.law(STRAIN)
+        eb1, eb0 = state.law(VASCULAR), state.previous.law(VASCULAR)
+        new = (state.law(POROSITY) + eb0 - eb1 * (1 + d) + d) / (1 + d)
+        return ufl.min_value(ufl.max_value(new, eps_min), eps_max)
 
     return Phase(
         name="interstitial_fluid",
@@ -47,6 +82,11 @@ def build(parameters, laws) -> Phase:
         laws=(
             Law("interstitium.solid_pressure", lambda s: s.field("p_l"), "Pa",
                 "pressure acting on the solid: p_s = p_l in a mono-phasic interstitium"),
+            Law("interstitium.solid_pressure_increment",
+                lambda s: s.field("p_l") - s.previous.field("p_l"), "Pa", "Δp_s = Δp_l"),
+            Law(CELLS, lambda s: 0.0, "-", "no cells in the pores (mono-phasic interstitium)"),
+            Law(VASCULAR, lambda s: 0.0, "-", "no vascular compartment"),
+            Law(POROSITY, lambda s: s.field("eps"), "-", "extravascular porosity ε"),
             Law(MOBILITY, lambda s: mobility, "m^2/(Pa s)", "hydraulic conductivity k_l/μ_l"),
             Law("interstitial_fluid.darcy_flux",
                 lambda s: -s.law(MOBILITY) * ufl.grad(s.field("p_l")), "m/s",
@@ -54,11 +94,15 @@ def build(parameters, laws) -> Phase:
         ),
         terms=(Term("p_l", mass, "∫ (k_l/μ_l)∇p_l·∇q + ∫ ∂(∇·u)/∂t q", requires=(STRAIN, MOBILITY)),),
         initial=(Initial("p_l", parameters["initial_pressure"]),),
+        internal=(InternalVariable("eps", "-", "extravascular porosity ε", parameters["porosity"],
+                                   porosity_update, POROSITY, requires=(STRAIN, VASCULAR, POROSITY)),),
         outputs=(
             Output("p_s", lambda s: s.law("interstitium.solid_pressure"), "Pa", "solid pressure",
                    requires=("interstitium.solid_pressure",)),
             Output("q_l", lambda s: s.law("interstitial_fluid.darcy_flux"), "m/s", "IF Darcy flux",
                    requires=("interstitial_fluid.darcy_flux",)),
+            Output("eps_l", lambda s: (1 - s.law(CELLS)) * s.law(POROSITY), "-",
+                   "IF volume fraction ε^l = (1 − S_c)·ε", requires=(CELLS, POROSITY)),
         ),
         parameters=parameters,
     )
@@ -66,5 +110,5 @@ def build(parameters, laws) -> Phase:
 
 @hookimpl
 def poroframe_register_phases(register):
-    register(PhaseType("interstitial_fluid", "interstitial fluid, Darcy flow (mono-phasic interstitium)",
-                       PARAMETERS, build))
+    register(PhaseType("interstitial_fluid", "interstitium and its interstitial fluid, Darcy flow",
+                       PARAMETERS, build, check=check))

@@ -40,7 +40,8 @@ def build(parameters, laws) -> Phase:
 
     return Phase(
         name="solid",
-        fields=(Field("u", "m", "displacement of the solid scaffold", parameters["degree"], VECTOR),),
+        fields=(Field("u", "m", "displacement of the solid scaffold", parameters["degree"], VECTOR,
+                      moves_mesh=True),),
         laws=(Law("solid.volumetric_strain", lambda s: ufl.div(s.field("u")), "-",
                   "volumetric strain ∇·u"),),
         terms=(Term("u", momentum, "∫ σ_eff(u):∇w − ∫ p_s ∇·w", requires=(SOLID_PRESSURE,)),),
