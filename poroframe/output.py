@@ -35,9 +35,17 @@ def atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def check_out_dir(path: Path) -> None:
-    """Refuse a non-empty directory that is not a poroframe results directory (exit 2)."""
-    if path.exists() and (not path.is_dir() or (any(path.iterdir()) and not (path / RUN_JSON).exists())):
+def check_out_dir(path: Path, comm: MPI.Comm = MPI.COMM_WORLD) -> None:
+    """Refuse a non-empty directory that is not a poroframe results directory (exit 2).
+
+    Collective: rank 0 looks, every rank gets the same answer (a rank that looked itself could
+    see another rank's half-made directory and leave the others waiting).
+    """
+    bad = None
+    if comm.rank == 0:
+        path = Path(path)
+        bad = path.exists() and (not path.is_dir() or (any(path.iterdir()) and not (path / RUN_JSON).exists()))
+    if comm.bcast(bad, root=0):
         raise ScenarioError(str(path), "", "the results directory exists and is not a poroframe "
                                            "results directory (no run.json); choose another --out")
 
@@ -50,16 +58,22 @@ class ResultsDirectory:
         self.root = comm.rank == 0
         self.info = dict(info)
         self._csv = self._writer = None
+        check_out_dir(self.path, comm)
+        error = None
+        self.info.update(status="running", started=_now(), pid=os.getpid(),
+                         host=socket.gethostname(), ranks=comm.size)
         if self.root:
-            check_out_dir(self.path)
-            if self.path.exists():
-                shutil.rmtree(self.path)
-            (self.path / "fields").mkdir(parents=True)
-            (self.path / "scenario.toml").write_text(scenario_text, encoding="utf-8")
-            self.info.update(status="running", started=_now(), pid=os.getpid(),
-                             host=socket.gethostname(), ranks=comm.size)
-            self.write_info()
-        comm.barrier()
+            try:
+                if self.path.exists():
+                    shutil.rmtree(self.path)
+                (self.path / "fields").mkdir(parents=True)
+                (self.path / "scenario.toml").write_text(scenario_text, encoding="utf-8")
+                self.write_info()
+            except OSError as e:
+                error = f"cannot write the results directory {self.path}: {e}"
+        error = comm.bcast(error, root=0)
+        if error:
+            raise ScenarioError(str(self.path), "", error)
 
     @property
     def fields_dir(self) -> Path:
@@ -82,13 +96,13 @@ class ResultsDirectory:
             self._csv.flush()
 
     def finish(self, status: str, message: str = "", **extra) -> None:
+        """Record the final status (on every rank; written by rank 0)."""
+        self.info.update(extra, status=status, message=message, finished=_now())
         if self.root:
             if self._csv:
                 self._csv.close()
                 self._csv = None
-            self.info.update(extra, status=status, message=message, finished=_now())
             self.write_info()
-        self.comm.barrier()
 
 
 def plot_probes(csv_path: Path, png_path: Path, title: str) -> None:

@@ -136,7 +136,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
     wall0 = _time.perf_counter()
     model = prepare(scenario, registry)
     out = Path(out) if out is not None else default_out(scenario)
-    check_out_dir(out)
+    check_out_dir(out, comm)
     info = {"scenario": scenario.metadata["name"], "source": scenario.source,
             "versions": versions(), "plugins": dict(registry.plugins)}
     results = ResultsDirectory(out, comm, info, dumps(scenario.raw))

@@ -62,12 +62,14 @@ def run_sweep(scenarios, registry, out: Path, quiet: bool = False) -> dict:
     from poroframe.model import prepare
     from poroframe.run import run
 
-    check_out_dir(out)
+    comm = MPI.COMM_WORLD
+    check_out_dir(out, comm)
     for _, s in scenarios:  # validated before anything runs
         prepare(s, registry)
-    comm = MPI.COMM_WORLD
     if comm.rank == 0:
         out.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / "run.json", json.dumps({"status": "running"}) + "\n")
+    comm.barrier()
     summary = {"status": "running", "variants": {}}
     first_error = None
     for label, s in scenarios:

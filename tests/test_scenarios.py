@@ -19,6 +19,14 @@ def short(path):
     return ["--set", f"time.end={end}", "--set", "output.every=0"]
 
 
+def probe_sets(out):
+    """{variant: probes} of a results directory (one entry, or one per sweep variant)."""
+    if (out / "sweep.json").exists():
+        variants = json.loads((out / "sweep.json").read_text())["variants"]
+        return {label: read_probes(out / label) for label in variants}
+    return {"": read_probes(out)}
+
+
 def assert_same_probes(a, b, rtol=1e-8):
     assert list(a) == list(b)
     for name in a:
@@ -33,9 +41,10 @@ def test_scenario_serial_and_two_ranks(path, tmp_path):
         out = tmp_path / f"r{ranks}"
         r = run_cli(["run", path, "--out", out, "--quiet", *short(path)], ranks=ranks)
         assert r.returncode == 0, r.stderr[-3000:]
-        assert json.loads((out / "run.json").read_text())["ranks"] == ranks
-        results.append(read_probes(out))
-    assert_same_probes(*results)
+        results.append(probe_sets(out))
+    assert list(results[0]) == list(results[1])
+    for label in results[0]:
+        assert_same_probes(results[0][label], results[1][label])
 
 
 def test_terzaghi_full_protocol_one_and_two_ranks(tmp_path):
