@@ -87,6 +87,14 @@ def dg_output_space(domain, shape: tuple = ()):
     return fem.functionspace(domain, ("DG", 1, shape) if shape else ("DG", 1))
 
 
+def cell_dofs(V, cells=None) -> np.ndarray:
+    """Local dofs of ``V`` in ``cells`` (all local cells when None)."""
+    dofmap = np.asarray(V.dofmap.list)
+    if cells is not None:
+        dofmap = dofmap[np.asarray(cells, dtype=np.int64)]
+    return np.unique(dofmap.reshape(-1))
+
+
 def collapse(V):
     """(collapsed space, map from its dofs to the parent's)."""
     return V.collapse()
@@ -258,6 +266,8 @@ class NewtonSolver:
             reference = np.maximum(self._reference, self._term_sizes(snes.getSolution()))
         scaled = np.where(reference > 0, f / np.where(reference > 0, reference, 1), 0.0)
         self._last = (f, float(scaled.max(initial=0.0)))
+        if it == 0 and not np.any(f):
+            return Reason.CONVERGED_FNORM_ABS          # an exact equilibrium: nothing to do
         if it == 0 and self._force:
             return Reason.ITERATING
         if np.all(f <= self._rtol * reference + self._atol):

@@ -195,7 +195,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
                                 f"unknown quantity {probe.quantity!r}; available with these phases: "
                                 f"{', '.join(quantities)}" + _hint(probe.quantity, quantities))
-        if probe.quantity in fields and fields[probe.quantity].shape == VECTOR:
+        if probe.quantity in fields and fields[probe.quantity].shape == VECTOR and probe.reduce != "normal_flux":
             raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
                                 f"{probe.quantity!r} is a vector; probe one component "
                                 f"({', '.join(f'{probe.quantity}_{c}' for c in COMPONENTS[:gdim])})")
@@ -204,6 +204,13 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             raise ScenarioError(scenario.blame(f"{where}.region"), f"{where}.region",
                                 f"unknown region {probe.region!r}; allowed: {', '.join(names)}"
                                 + _hint(probe.region, names))
+        on_boundary = probe.region != DOMAIN and regions[probe.region].dim == facet_dim
+        if probe.reduce == "normal_flux" and not on_boundary:
+            raise ScenarioError(scenario.blame(f"{where}.reduce"), f"{where}.reduce",
+                                "normal_flux is taken over a boundary region")
+        if probe.reduce in ("minimum", "maximum") and on_boundary:
+            raise ScenarioError(scenario.blame(f"{where}.reduce"), f"{where}.reduce",
+                                f"{probe.reduce} is taken over a volume region or 'domain'")
     whole = list(fields) + list(outputs) + list(internals)
     for name in scenario.output_fields or ():
         if name not in whole:

@@ -53,24 +53,54 @@ class Probe:
         return total if self.denominator is None else total / fem.assemble_global(self.denominator, comm)
 
 
-def build_probes(problem: Problem, model: Model) -> list[Probe]:
-    """Probe forms; an average's numerator and denominator are reduced over ranks separately."""
+@dataclass(frozen=True)
+class ExtremumProbe:
+    """Minimum or maximum of a quantity over a volume region, taken over the vertices of each
+    cell (the quantity interpolated cell-wise into discontinuous P1), reduced over ranks."""
+
+    name: str
+    interpolate: object
+    dofs: np.ndarray
+    minimum: bool
+
+    def value(self, comm) -> float:
+        self.interpolate()
+        values = self.interpolate.target.x.array[self.dofs]
+        local = (values.min() if self.minimum else values.max()) if len(values) else \
+            (np.inf if self.minimum else -np.inf)
+        return comm.allreduce(float(local), op=MPI.MIN if self.minimum else MPI.MAX)
+
+
+def build_probes(problem: Problem, model: Model) -> list:
+    """Compiled probes of the scenario (see scenario.PROBE for the reductions)."""
     probes = []
     m = problem.measures
     for spec in model.scenario.probes:
         expr = problem.quantity(spec.quantity)
+        volume = spec.region == DOMAIN or model.regions[spec.region].dim == model.gdim
+        where = f"[probes.{spec.name}]"
+        if spec.reduce == "normal_flux":
+            if volume or ufl.shape(expr) != (model.gdim,):
+                raise PoroframeError(f"{where}: normal_flux needs a vector quantity on a boundary region")
+            probes.append(Probe(spec.name, fem.compile_form(ufl.dot(expr, m.n) * m.ds(spec.region)), None))
+            continue
         if ufl.shape(expr) != ():
-            raise PoroframeError(f"probe {spec.name!r}: quantity {spec.quantity!r} is not a scalar")
-        if spec.region == DOMAIN or model.regions[spec.region].dim == model.gdim:
-            measure = m.dx_region(spec.region)
-        else:
-            measure = m.ds(spec.region)
+            raise PoroframeError(f"{where}: quantity {spec.quantity!r} is not a scalar")
+        if spec.reduce in ("minimum", "maximum"):
+            if not volume:
+                raise PoroframeError(f"{where}: {spec.reduce} is taken over a volume region or 'domain'")
+            target = fem.function(fem.dg_output_space(m.mesh), spec.name)
+            cells = None if spec.region == DOMAIN else problem.geometry.cell_tags.find(model.regions[spec.region].tag)
+            probes.append(ExtremumProbe(spec.name, fem.Interpolator(target, expr),
+                                        fem.cell_dofs(target.function_space, cells), spec.reduce == "minimum"))
+            continue
+        measure = m.dx_region(spec.region) if volume else m.ds(spec.region)
         numerator = fem.compile_form(expr * measure)
         denominator = None
         if spec.reduce == "average":
             denominator = fem.compile_form(fem.constant(m.mesh, 1.0) * measure)
             if fem.assemble_global(denominator, problem.comm) <= 0:
-                raise PoroframeError(f"probe {spec.name!r}: region {spec.region!r} has zero measure")
+                raise PoroframeError(f"{where}: region {spec.region!r} has zero measure")
         probes.append(Probe(spec.name, numerator, denominator))
     return probes
 

@@ -67,8 +67,10 @@ OUTPUT_EXTRA = ("fields",)
 PROBE = (
     Parameter("quantity", "-", REQUIRED, "field (u, u_x, p_l, ...) or phase output to probe", str),
     Parameter("region", "-", REQUIRED, "region name of the mesh, or 'domain'", str),
-    Parameter("reduce", "-", "average", "reduction over the region", str,
-              choices=("average", "integral")),
+    Parameter("reduce", "-", "average", "reduction over the region: average or integral of a "
+              "scalar; normal_flux ∫ q·n of a vector over a boundary region; minimum or maximum "
+              "over a volume region", str,
+              choices=("average", "integral", "normal_flux", "minimum", "maximum")),
 )
 CURVE = (
     Parameter("interpolation", "-", "linear", "between points", str, choices=INTERPOLATIONS),

@@ -90,6 +90,9 @@ def build(parameters, laws) -> Phase:
             Law(SATURATION, lambda s: saturation(s.field("p_lc")), "-", "cell saturation S_c"),
             Law(DSATURATION, lambda s: derivative(s.field("p_lc")), "1/Pa", "dS_c/dp_lc"),
             Law(MOBILITY, lambda s: mobility, "m^2/(Pa s)", "k_c/μ_c"),
+            Law("cells.darcy_flux",
+                lambda s: -s.law(MOBILITY) * (ufl.grad(s.field("p_l")) - ufl.grad(s.field("p_lc"))),
+                "m/s", "Darcy flux of the cells −(k_c/μ_c)∇p_c", requires=(MOBILITY,)),
             Law("interstitium.cell_saturation", lambda s: s.law(SATURATION), "-", "S_c",
                 requires=(SATURATION,), overrides=True),
             Law("interstitium.solid_pressure", lambda s: s.field("p_l") - s.law(SATURATION) * s.field("p_lc"),
@@ -108,6 +111,8 @@ def build(parameters, laws) -> Phase:
         outputs=(
             Output("S_c", lambda s: s.law(SATURATION), "-", "cell saturation", requires=(SATURATION,)),
             Output("p_c", lambda s: s.field("p_l") - s.field("p_lc"), "Pa", "cell pressure"),
+            Output("q_c", lambda s: s.law("cells.darcy_flux"), "m/s", "cell Darcy flux",
+                   requires=("cells.darcy_flux",)),
         ),
         parameters=parameters,
     )
