@@ -165,7 +165,10 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             value = bc.value
             if value.from_initial:
                 value = dataclasses.replace(value, offset=initial.get(field, 0.0))
-            dirichlet.append(DirichletSpec(region, field, component, value))
+            if component is None and fields[field].shape == VECTOR:   # every component
+                dirichlet.extend(DirichletSpec(region, field, i, value) for i in range(gdim))
+            else:
+                dirichlet.append(DirichletSpec(region, field, component, value))
         elif bc.key in naturals:
             if bc.value.from_initial:
                 raise ScenarioError(scenario.blame(f"{where}.{bc.key}"), f"{where}.{bc.key}",
@@ -180,9 +183,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
     seen = set()
     for d in dirichlet:
         key = (d.region.name, d.field, d.component)
-        whole = (d.region.name, d.field, None)
-        if key in seen or (d.component is not None and whole in seen) or \
-                (d.component is None and any(s[:2] == key[:2] for s in seen)):
+        if key in seen:
             raise ScenarioError(scenario.blame(f"boundary.{d.region.name}"), f"boundary.{d.region.name}",
                                 f"field {d.field!r} is given two Dirichlet values on this region")
         seen.add(key)

@@ -50,7 +50,12 @@ def load_all(path, registry, overrides: Sequence[str] = ()):
     scenarios = []
     for label, sets in points or [("", [])]:
         variant, extra = sc.apply_overrides(base, sets)
-        scenarios.append((label, sc.parse(variant, str(path), registry, list(overridden) + extra)))
+        try:
+            scenarios.append((label, sc.parse(variant, str(path), registry, list(overridden) + extra)))
+        except ScenarioError as e:
+            if not any(e.source == f"--set {k}" for k in extra):
+                raise
+            raise ScenarioError(f"{path} [sweep] variant {label}", e.where, e.message) from None
     return scenarios
 
 

@@ -58,7 +58,7 @@ def test_run_writes_the_results_directory(tmp_path, capsys):
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "completed" and info["ranks"] == 1
     assert info["versions"]["dolfinx"].startswith("0.9") and "solid" in info["plugins"]
-    assert info["statistics"]["steps"] == 40 and info["statistics"]["newton_iterations"] >= 40
+    assert info["statistics"]["steps"] == 40 and info["statistics"]["newton_iterations"] >= 20  # rest steps are exact equilibria
     probes = read_probes(out)
     assert list(probes) == ["time", "p_bottom", "u_top"] and len(probes["time"]) == 41
     assert "end = 20" in (out / "scenario.toml").read_text()  # the scenario as run

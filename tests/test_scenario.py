@@ -66,6 +66,9 @@ CASES = [
      ["requires state law 'solid.volumetric_strain'", "provided by phase solid"]),
     ("bad-set-syntax", None, ["time.dt"], ["expected TABLE.KEY=VALUE"]),
     ("unknown-output-field", None, ['output.fields=["u", "p"]'], ["[output.fields]", "unknown field 'p'"]),
+    ("sweep-not-a-list", BASE + '\n[sweep]\n"phases.solid.E" = 5000.0\n', [], ["[sweep.phases.solid.E]", "non-empty list"]),
+    ("sweep-bad-value", BASE + '\n[sweep]\n"phases.solid.nu" = [0.2, 0.5]\n', [],
+     ["[sweep] variant solid.nu=0.5", "[phases.solid.nu]", "out of range"]),
     ("two-dirichlet-values", edit(BASE, "u_y = 0.0", "u_y = 0.0\nu = 0.0"), [], ["two Dirichlet values"]),
 ]
 
