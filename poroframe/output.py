@@ -105,35 +105,52 @@ class ResultsDirectory:
             self.write_info()
 
 
-def plot_probes(csv_path: Path, png_path: Path, title: str) -> None:
-    """One panel per probe against time [s]."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def read_csv(csv_path: Path):
+    """(header, rows × columns array) of a probes.csv."""
     import numpy as np
 
     with open(csv_path, encoding="utf-8") as f:
         header = f.readline().strip().split(",")
-    if len(header) < 2:
+    return header, np.atleast_2d(np.loadtxt(csv_path, delimiter=",", skiprows=1))
+
+
+def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, title: str) -> None:
+    """One panel per probe against time [s]; one line per entry of ``series`` (label ->
+    (header, data) as read by :func:`read_csv`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not series:
         return
-    data = np.atleast_2d(np.loadtxt(csv_path, delimiter=",", skiprows=1))
+    header = next(iter(series.values()))[0]
     n = len(header) - 1
+    if n < 1:
+        return
     cols = min(n, 3)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.1 * rows), squeeze=False)
     for i, name in enumerate(header[1:]):
         ax = axes[i // cols][i % cols]
-        ax.plot(data[:, 0], data[:, i + 1], lw=1.5)
+        for label, (_, data) in series.items():
+            ax.plot(data[:, 0], data[:, i + 1], lw=1.4, label=label or None)
         ax.set_title(name, fontsize=10)
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
+    if len(series) > 1:
+        axes[0][0].legend(fontsize=8)
     for j in range(n, rows * cols):
         axes[j // cols][j % cols].axis("off")
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
+
+
+def plot_probes(csv_path: Path, png_path: Path, title: str) -> None:
+    """The probes of one run."""
+    plot_series({"": read_csv(csv_path)}, png_path, title)
 
 
 def _now() -> str:

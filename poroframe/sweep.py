@@ -98,37 +98,8 @@ def run_sweep(scenarios, registry, out: Path, quiet: bool = False) -> dict:
 
 def plot_sweep(out: Path, labels: list[str], title: str) -> None:
     """Every variant's probes on one figure (one panel per probe)."""
-    import matplotlib
+    from poroframe.output import plot_series, read_csv
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    data = {}
-    for label in labels:
-        csv = out / label / "probes.csv"
-        if csv.exists():
-            with open(csv) as f:
-                header = f.readline().strip().split(",")
-            data[label] = (header, np.atleast_2d(np.loadtxt(csv, delimiter=",", skiprows=1)))
-    if not data:
-        return
-    header = next(iter(data.values()))[0]
-    n = len(header) - 1
-    cols = min(n, 3)
-    rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.1 * rows), squeeze=False)
-    for i, name in enumerate(header[1:]):
-        ax = axes[i // cols][i % cols]
-        for label, (_, d) in data.items():
-            ax.plot(d[:, 0], d[:, i + 1], lw=1.4, label=label)
-        ax.set_title(name, fontsize=10)
-        ax.set_xlabel("time [s]")
-        ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
-    for j in range(n, rows * cols):
-        axes[j // cols][j % cols].axis("off")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(out / "sweep.png", dpi=110)
-    plt.close(fig)
+    series = {label: read_csv(out / label / "probes.csv") for label in labels
+              if (out / label / "probes.csv").exists()}
+    plot_series(series, out / "sweep.png", title)
