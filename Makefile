@@ -1,6 +1,6 @@
 # poroframe — everything runs through bin/fenicsx (FEniCSx 0.9, built once if the host lacks it).
 FENICSX  ?= bin/fenicsx
-SCENARIO ?= $(firstword $(wildcard scenarios/oxygen_phalanx.toml) $(wildcard scenarios/terzaghi_column.toml))
+SCENARIO ?= $(firstword $(wildcard scenarios/oxygen_phalanx.toml) $(wildcard scenarios/column_biphasic.toml))
 OUT      ?=
 PYTEST_ARGS ?=
 
