@@ -192,11 +192,18 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
     quantities = list(dirichlet_keys) + list(outputs) + list(internals)
     for probe in scenario.probes:
         where = f"probes.{probe.name}"
+        if probe.quantity.startswith("curve."):
+            if probe.quantity[6:] not in scenario.curves:
+                raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
+                                    f"unknown curve {probe.quantity[6:]!r}; curves: "
+                                    f"{', '.join(sorted(scenario.curves)) or 'none'}")
+            continue
         if probe.quantity not in quantities:
             raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
                                 f"unknown quantity {probe.quantity!r}; available with these phases: "
                                 f"{', '.join(quantities)}" + _hint(probe.quantity, quantities))
-        if probe.quantity in fields and fields[probe.quantity].shape == VECTOR and probe.reduce != "normal_flux":
+        if probe.quantity in fields and fields[probe.quantity].shape == VECTOR and \
+                probe.reduce not in ("normal_flux", "normal_average"):
             raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
                                 f"{probe.quantity!r} is a vector; probe one component "
                                 f"({', '.join(f'{probe.quantity}_{c}' for c in COMPONENTS[:gdim])})")
@@ -206,9 +213,9 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
                                 f"unknown region {probe.region!r}; allowed: {', '.join(names)}"
                                 + _hint(probe.region, names))
         on_boundary = probe.region != DOMAIN and regions[probe.region].dim == facet_dim
-        if probe.reduce == "normal_flux" and not on_boundary:
+        if probe.reduce in ("normal_flux", "normal_average") and not on_boundary:
             raise ScenarioError(scenario.blame(f"{where}.reduce"), f"{where}.reduce",
-                                "normal_flux is taken over a boundary region")
+                                f"{probe.reduce} is taken over a boundary region")
         if probe.reduce in ("minimum", "maximum") and on_boundary:
             raise ScenarioError(scenario.blame(f"{where}.reduce"), f"{where}.reduce",
                                 f"{probe.reduce} is taken over a volume region or 'domain'")

@@ -92,7 +92,7 @@ class ResultsDirectory:
 
     def probe_row(self, t: float, values: Sequence[float]) -> None:
         if self.root:
-            self._writer.writerow([repr(float(t)), *(repr(float(v)) for v in values)])
+            self._writer.writerow([repr(float(t)), *("" if v is None else repr(float(v)) for v in values)])
             self._csv.flush()
 
     def finish(self, status: str, message: str = "", **extra) -> None:
@@ -111,7 +111,7 @@ def read_csv(csv_path: Path):
 
     with open(csv_path, encoding="utf-8") as f:
         header = f.readline().strip().split(",")
-    return header, np.atleast_2d(np.loadtxt(csv_path, delimiter=",", skiprows=1))
+    return header, np.atleast_2d(np.genfromtxt(csv_path, delimiter=",", skip_header=1))
 
 
 def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, title: str) -> None:

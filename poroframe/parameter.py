@@ -79,6 +79,8 @@ class Parameter:
                 raise bad(f"expected true or false, got {value!r}")
             return value
         if self.kind is Path:
+            if value == "" and self.default == "":
+                return ""                      # an optional file left out
             if not isinstance(value, str) or not value:
                 raise bad(f"expected a file path, got {value!r}")
             path = Path(value).expanduser()

@@ -48,9 +48,20 @@ class Probe:
     numerator: object
     denominator: object | None   # None: an integral, not an average
 
-    def value(self, comm) -> float:
+    def value(self, comm, t: float) -> float:
         total = fem.assemble_global(self.numerator, comm)
         return total if self.denominator is None else total / fem.assemble_global(self.denominator, comm)
+
+
+@dataclass(frozen=True)
+class CurveProbe:
+    """The value of a scenario curve at t (e.g. the applied load)."""
+
+    name: str
+    curve: object
+
+    def value(self, comm, t: float) -> float:
+        return self.curve(t)
 
 
 @dataclass(frozen=True)
@@ -63,7 +74,7 @@ class ExtremumProbe:
     dofs: np.ndarray
     minimum: bool
 
-    def value(self, comm) -> float:
+    def value(self, comm, t: float) -> float:
         self.interpolate()
         values = self.interpolate.target.x.array[self.dofs]
         local = (values.min() if self.minimum else values.max()) if len(values) else \
@@ -76,13 +87,19 @@ def build_probes(problem: Problem, model: Model) -> list:
     probes = []
     m = problem.measures
     for spec in model.scenario.probes:
+        if spec.quantity.startswith("curve."):
+            probes.append(CurveProbe(spec.name, model.scenario.curves[spec.quantity[6:]]))
+            continue
         expr = problem.quantity(spec.quantity)
         volume = spec.region == DOMAIN or model.regions[spec.region].dim == model.gdim
         where = f"[probes.{spec.name}]"
-        if spec.reduce == "normal_flux":
+        if spec.reduce in ("normal_flux", "normal_average"):
             if volume or ufl.shape(expr) != (model.gdim,):
-                raise PoroframeError(f"{where}: normal_flux needs a vector quantity on a boundary region")
-            probes.append(Probe(spec.name, fem.compile_form(ufl.dot(expr, m.n) * m.ds(spec.region)), None))
+                raise PoroframeError(f"{where}: {spec.reduce} needs a vector quantity on a boundary region")
+            area = None
+            if spec.reduce == "normal_average":
+                area = fem.compile_form(fem.constant(m.mesh, 1.0) * m.ds(spec.region))
+            probes.append(Probe(spec.name, fem.compile_form(ufl.dot(expr, m.n) * m.ds(spec.region)), area))
             continue
         if ufl.shape(expr) != ():
             raise PoroframeError(f"{where}: quantity {spec.quantity!r} is not a scalar")
@@ -103,6 +120,30 @@ def build_probes(problem: Problem, model: Model) -> list:
                 raise PoroframeError(f"{where}: region {spec.region!r} has zero measure")
         probes.append(Probe(spec.name, numerator, denominator))
     return probes
+
+
+class Relative:
+    """Probes reported relative to their value at a reference time: 100·v(t)/v(t_ref) [%], with
+    t_ref the first output time at or after ``relative_to_time``; blank (None) before it."""
+
+    def __init__(self, specs):
+        self._t_ref = [s.relative_to_time for s in specs]
+        self._ref: list[float | None] = [None] * len(specs)
+
+    def __call__(self, t: float, values: list[float]) -> list[float | None]:
+        out = []
+        for i, v in enumerate(values):
+            t_ref = self._t_ref[i]
+            if t_ref < 0:
+                out.append(v)
+                continue
+            if self._ref[i] is None and t >= t_ref - 1e-9:
+                if v == 0:
+                    raise PoroframeError(f"probe {i}: value 0 at the reference time {t:g} s; cannot "
+                                         "report it relative to that")
+                self._ref[i] = v
+            out.append(None if self._ref[i] is None else 100.0 * v / self._ref[i])
+        return out
 
 
 class FieldOutput:
@@ -197,7 +238,8 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         n_steps = max(1, math.ceil((end - start) / dt - 1e-9))
         every = scenario.output["every"]
         problem.set_time(start, dt)
-        results.probe_row(start, [p.value(comm) for p in probes])
+        relative = Relative(model.scenario.probes)
+        results.probe_row(start, relative(start, [p.value(comm, start) for p in probes]))
         writer.write(start)
         loop0 = _time.perf_counter()
         t_prev = start
@@ -210,7 +252,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
             stats["newton_iterations"] += result.iterations
             stats["linear_iterations"] += result.linear_iterations
             stats["max_newton_per_step"] = max(stats["max_newton_per_step"], result.iterations)
-            results.probe_row(t, [p.value(comm) for p in probes])
+            results.probe_row(t, relative(t, [p.value(comm, t) for p in probes]))
             if (every and step % every == 0) or step == n_steps:
                 writer.write(t)
             line = _progress(step, n_steps, t, result, loop0)

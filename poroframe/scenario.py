@@ -65,12 +65,15 @@ OUTPUT = (
 )
 OUTPUT_EXTRA = ("fields",)
 PROBE = (
-    Parameter("quantity", "-", REQUIRED, "field (u, u_x, p_l, ...) or phase output to probe", str),
-    Parameter("region", "-", REQUIRED, "region name of the mesh, or 'domain'", str),
+    Parameter("quantity", "-", REQUIRED, "field (u, u_x, p_l, ...), phase output, or curve.NAME "
+              "(the value of a curve)", str),
+    Parameter("region", "-", "domain", "region name of the mesh, or 'domain'", str),
     Parameter("reduce", "-", "average", "reduction over the region: average or integral of a "
-              "scalar; normal_flux ∫ q·n of a vector over a boundary region; minimum or maximum "
-              "over a volume region", str,
-              choices=("average", "integral", "normal_flux", "minimum", "maximum")),
+              "scalar; normal_flux ∫ q·n or normal_average ∫ q·n / ∫ 1 of a vector over a boundary "
+              "region; minimum or maximum over a volume region", str,
+              choices=("average", "integral", "normal_flux", "normal_average", "minimum", "maximum")),
+    Parameter("relative_to_time", "s", -1.0, "if >= 0: report 100·value(t)/value(t_ref) [%], "
+              "t_ref the first output time >= this; blank before it", float),
 )
 CURVE = (
     Parameter("interpolation", "-", "linear", "between points", str, choices=INTERPOLATIONS),
@@ -116,6 +119,7 @@ class ProbeSpec:
     quantity: str
     region: str
     reduce: str
+    relative_to_time: float = -1.0     # < 0: absolute values
 
 
 @dataclass(frozen=True)
@@ -351,7 +355,8 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
         if not isinstance(table, dict):
             raise ScenarioError(blame(where), where, f"expected a table, got {table!r}")
         values = validate_table(PROBE, table, blame(where), where)
-        probes.append(ProbeSpec(name, values["quantity"], values["region"], values["reduce"]))
+        probes.append(ProbeSpec(name, values["quantity"], values["region"], values["reduce"],
+                                values["relative_to_time"]))
 
     output = validate_table(OUTPUT, _table(raw, "output", blame), blame("output"), "output",
                             extra=OUTPUT_EXTRA)

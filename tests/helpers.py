@@ -17,7 +17,8 @@ SCENARIOS = ROOT / "scenarios"
 def read_probes(path: Path) -> dict[str, np.ndarray]:
     with open(Path(path) / "probes.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.reader(f))
-    header, data = rows[0], np.array(rows[1:], dtype=float)
+    header = rows[0]
+    data = np.array([[float(v) if v != "" else np.nan for v in row] for row in rows[1:]], dtype=float)
     return {name: data[:, i] for i, name in enumerate(header)}
 
 

@@ -28,7 +28,7 @@ FILE = (
 )
 
 
-class _Gmsh:
+class Gmsh:
     """gmsh initialised for the duration of a ``with`` block (and finalised if we started it)."""
 
     def __enter__(self):
@@ -48,7 +48,7 @@ class _Gmsh:
 
 
 def build_column(comm, p):
-    with _Gmsh() as gmsh:
+    with Gmsh() as gmsh:
         if comm.rank == 0:
             gmsh.model.add("column")
             geo = gmsh.model.geo
@@ -81,7 +81,7 @@ def file_regions(p, source):
 
 def build_file(comm, p):
     gdim = p["dim"] or max(r.dim for r in file_regions(p, "geometry").values())
-    with _Gmsh() as gmsh:
+    with Gmsh() as gmsh:
         if comm.rank == 0:
             gmsh.open(p["path"])
         return from_gmsh_model(gmsh.model, comm, gdim=gdim)

@@ -150,6 +150,12 @@ def build(parameters, laws) -> Phase:
         outputs=(
             Output("eps_b", lambda s: s.law(POROSITY), "-", "vascular porosity", requires=(POROSITY,)),
             Output("q_b", lambda s: s.law(FLUX), "m/s", "blood Darcy flux", requires=(FLUX,)),
+            Output("q_b_norm", lambda s: ufl.sqrt(ufl.dot(s.law(FLUX), s.law(FLUX))), "m/s",
+                   "|ε_b(v_b − v_s)|, whose integral over the LDF volume is the LDF signal",
+                   requires=(FLUX,)),
+            Output("q_b_z_abs", lambda s: abs(s.law(FLUX)[s.measures.gdim - 1]), "m/s",
+                   "|blood flux along the last axis| (z in 3D; the published LDF used √2 times it)",
+                   requires=(FLUX,)),
         ),
         parameters=parameters,
     )
