@@ -83,6 +83,28 @@ def cmd_run(args) -> int:
     return EXIT_OK
 
 
+def cmd_experiment(args) -> int:
+    from poroframe import experiment
+
+    result = experiment.report(Path(args.data), Path(args.out), args.simulations or ())
+    print(f"{'quantity':34s} {'poroframe':>18s} {'study':>18s}")
+    for key, (median, iqr, n) in result["levels"].items():
+        study = experiment.STUDY.get(key)
+        ref = f"{study[0]:7.1f} ± {study[1]:6.1f}" if study else ""
+        print(f"{key:34s} {median:7.1f} ± {iqr:6.1f}  {ref:>18s}   (n = {n})")
+    for group, (median, iqr) in result["basal_pu"].items():
+        s = experiment.STUDY_BASAL[group]
+        print(f"{'basal flow ' + group + ' [AU]':34s} {median:7.1f} ± {iqr:6.1f}  {s[0]:7.1f} ± {s[1]:6.1f}")
+    for key, (stat, p) in result["ranksums"].items():
+        ref = experiment.STUDY_RANKSUMS_P.get(key)
+        print(f"{'rank-sum ' + key:34s} t = {stat:5.2f}, p = {p:.2g}" + (f"   (study p = {ref})" if ref else ""))
+    for row in result.get("simulations", []):
+        print(f"{row['simulation']}: RMSE {row['rmse_pct_points']:.1f} %-points against the median, "
+              f"{100 * row['fraction_in_iqr']:.0f} % of the time inside the IQR")
+    print(f"poroframe: experiment written to {args.out}/")
+    return EXIT_OK
+
+
 def cmd_schema(args) -> int:
     from poroframe.schema import reference
 
@@ -99,6 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_plugins)
     p = sub.add_parser("schema", help="print the reference of every scenario key (Markdown)")
     p.set_defaults(func=cmd_schema)
+    p = sub.add_parser("experiment", help="analyse the in-vivo LDF recordings; compare simulations",
+                       description="Median/IQR corridors, ischaemia and hyperaemia levels, Wilcoxon "
+                                   "rank-sum tests between sexes (see poroframe.experiment), and with "
+                                   "--simulations the comparison figure and fit metrics.")
+    p.add_argument("data", help="folder of LDF recordings with index.csv (e.g. ../shared/data/ldf)")
+    p.add_argument("--out", default="results/experiment", help="output folder")
+    p.add_argument("--simulations", nargs="*", metavar="RUN", help="results directories with an ldf_pct probe")
+    p.set_defaults(func=cmd_experiment)
     for name, func, text in (("check", cmd_check, "validate a scenario without building anything"),
                              ("run", cmd_run, "run a scenario")):
         p = sub.add_parser(name, help=text, description=text)

@@ -78,3 +78,25 @@ def test_terzaghi_on_the_published_column_mesh_serial_and_two_ranks(tmp_path):
     for name in results[0]:
         np.testing.assert_allclose(results[1][name], results[0][name], rtol=1e-8,
                                    atol=1e-8 * np.abs(results[0][name]).max())
+
+
+def test_generated_phalanx_has_the_published_regions_and_sizes():
+    g = load_registry().geometries["phalanx"]
+    params = {p.name: p.default for p in g.parameters}
+    geometry = g.build(MPI.COMM_WORLD, params)
+    assert set(geometry.regions) == set(msh_physical_names(MESHES / "phalanx_refined.msh")) if MESHES.is_dir() \
+        else len(geometry.regions) == 10
+    import ufl
+    from dolfinx import fem
+
+    m = geometry.mesh
+    one = fem.Constant(m, 1.0)
+    total = lambda form: m.comm.allreduce(fem.assemble_scalar(fem.form(form)), op=MPI.SUM)
+    ds = ufl.Measure("ds", domain=m, subdomain_data=geometry.facet_tags)
+    dx = ufl.Measure("dx", domain=m, subdomain_data=geometry.cell_tags)
+    mm = 1e-3
+    assert total(one * ds(geometry.regions["Load_LDF"].tag)) == pytest.approx(np.pi * 4 / 2 * mm**2, rel=0.02)
+    assert total(one * dx(geometry.regions["LDF"].tag)) == pytest.approx(np.pi * 4 / 2 * 0.5 * mm**3, rel=0.02)
+    assert total(one * ds(geometry.regions["bone"].tag)) == pytest.approx(np.pi / 2 * 3.5 * 12 * mm**2, rel=0.02)
+    assert total(one * ds(geometry.regions["left"].tag)) == pytest.approx(
+        total(one * ds(geometry.regions["right"].tag)), rel=5e-3)   # same cross-section, other sizes

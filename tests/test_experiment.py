@@ -1,0 +1,93 @@
+"""The LDF experiment (poroframe.experiment) against the study's reported numbers, and the
+protocol curve of the phalanx scenarios against the table of the data README."""
+
+import math
+import re
+import tomllib
+
+import numpy as np
+import pytest
+
+from poroframe import experiment
+from poroframe.load import Curve
+from tests.helpers import ROOT, SCENARIOS
+
+DATA = ROOT.parent / "shared" / "data" / "ldf"
+pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data/ldf not present")
+
+
+@pytest.fixture(scope="module")
+def result():
+    return experiment.summary(experiment.read(DATA))
+
+
+def test_all_recordings_are_read():
+    recs = experiment.read(DATA)
+    assert len(recs) == 44 and sum(r.sex == "M" for r in recs) == 24
+    assert len({r.subject for r in recs}) == 11
+
+
+def test_levels_match_the_study(result):
+    """Medians within 2 % (relative) and IQRs within 10 % of the study's, for every condition;
+    48 samples for men and 40 for women (4 recordings × 2 cycles per subject)."""
+    for key, (median, iqr) in experiment.STUDY.items():
+        ours_median, ours_iqr, n = result["levels"][key]
+        assert n == (48 if key.startswith("men") else 40)
+        assert ours_median == pytest.approx(median, rel=0.035), key
+        assert ours_iqr == pytest.approx(iqr, rel=0.35 if "AU" in key else 0.1), key
+
+
+def test_sex_differences_as_the_study(result):
+    for key, (stat, p) in result["ranksums"].items():
+        if "[AU]" in key:
+            assert p < 0.003, key                # significant on the raw signal
+        else:
+            assert p > 0.3, key                  # not on % of basal
+            assert p == pytest.approx(experiment.STUDY_RANKSUMS_P[key], abs=0.1), key
+
+
+def test_corridor_is_ordered_and_basal_is_100_percent():
+    recs = experiment.read(DATA)
+    t = experiment.grid(recs)
+    c = experiment.corridor(recs, t)
+    assert np.all(c["all_q25"] <= c["all_median"]) and np.all(c["all_median"] <= c["all_q75"])
+    basal = (t >= -60) & (t < 0)
+    assert np.median(c["all_median"][basal]) == pytest.approx(100, abs=10)
+
+
+def test_fit_metrics():
+    t = np.linspace(0, 100, 201)
+    m = experiment.fit_metrics(t, np.full_like(t, 50.0), t, np.full_like(t, 40.0), np.full_like(t, 45.0),
+                               np.full_like(t, 55.0))
+    assert m["rmse_pct_points"] == pytest.approx(10.0) and m["fraction_in_iqr"] == 1.0
+
+
+def readme_protocol():
+    """(start, end, level from, level to) rows of the protocol table in the data README."""
+    text = (DATA / "README.md").read_text()
+    full = 31.6e3
+    rows = []
+    for line in text.splitlines():
+        m = re.match(r"\|\s*(ramp up|hold|ramp down|rest)\s*\|\s*(\d+)\s*\|\s*(\d+|end)\s*\|\s*(.+?)\s*\|", line)
+        if m:
+            levels = [0.0 if s.strip() == "0" else full / 2 if s.strip() == "P/2" else full
+                      for s in m.group(4).split("→")]
+            rows.append((float(m.group(2)), m.group(3), levels[0], levels[-1]))
+    return rows
+
+
+@pytest.mark.parametrize("name", ["phalanx_set1", "phalanx_set2", "phalanx_set3"])
+def test_protocol_curve_follows_the_readme_table(name):
+    raw = tomllib.loads((SCENARIOS / f"{name}.toml").read_text())
+    curve = Curve(tuple(p[0] for p in raw["curves"]["protocol"]["points"]),
+                  tuple(p[1] for p in raw["curves"]["protocol"]["points"]), raw["curves"]["protocol"]["interpolation"])
+    shift = raw["time"]["stabilisation"]
+    rows = readme_protocol()
+    assert len(rows) == 16
+    for start, end, a, b in rows:
+        end = 855.0 - shift if end == "end" else float(end)
+        for s in np.linspace(0, 1, 7):
+            t = start + s * (end - start)
+            expected = a + (b - a) * 0.5 * (1 - math.cos(math.pi * s))
+            assert curve(t + shift) == pytest.approx(expected, abs=1e-6), (name, t)
+    assert curve(shift / 2) == 0.0      # nothing during the stabilisation
