@@ -4,7 +4,7 @@ SCENARIO ?= $(firstword $(wildcard scenarios/oxygen_phalanx.toml) $(wildcard sce
 OUT      ?=
 PYTEST_ARGS ?=
 
-.PHONY: env run test test-mpi bench clean
+.PHONY: env run test test-mpi bench compare clean
 env:            ## build (once) and check the FEniCSx 0.9 environment
 	$(FENICSX) poroframe --version
 
@@ -16,6 +16,11 @@ test:           ## unit, verification and 2-rank MPI tests
 
 bench:          ## benchmarks (long): CSV + PNG under benchmarks/results/
 	$(FENICSX) python3 -m pytest -q -p no:cacheprovider -m benchmark -o addopts="" benchmarks $(PYTEST_ARGS)
+
+compare:        ## the three phalanx sets (full protocol) against the in-vivo LDF corridor
+	for s in 1 2 3; do $(FENICSX) poroframe run scenarios/phalanx_set$$s.toml --quiet --out results/phalanx_set$$s || exit 1; done
+	$(FENICSX) poroframe experiment ../shared/data/ldf --out results/experiment \
+	  --simulations results/phalanx_set1 results/phalanx_set2 results/phalanx_set3
 
 clean:
 	rm -rf .fenicsx results benchmarks/results
