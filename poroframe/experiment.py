@@ -11,7 +11,13 @@ analysis, see ``poroframe experiment --help``):
 - ischaemia level of a cycle: the median of the signal over that cycle's hold plateau;
 - hyperaemia peak of a cycle: the maximum from the start of unloading to the next load ramp;
 - 15 kPa = cycles 1–2, 31 kPa = cycles 3–4, each recording contributing both cycles;
+- basal flow [AU]: median ± IQR of all samples of the 60 s before the first load, pooled over a
+  sex's recordings (this reproduces the study's medians to 0.2 AU; its IQRs are 3.5 AU (men)
+  and 0.7 AU (women) narrower, which its unstated window may explain);
 - sex differences: Wilcoxon rank-sum tests (``scipy.stats.ranksums``).
+
+Against the study (``STUDY``), % of basal: medians of the levels within 1.2 % of its values
+(two of the eight exact) and IQRs within 4.1 %; its exact windows are not stated.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+BASAL = (-60.0, -0.5)                                                         # s, before the first load
 HOLDS = ((22.0, 80.0), (187.0, 249.0), (389.0, 452.0), (590.0, 664.0))       # s, load plateaus
 RELEASES = ((80.0, 167.0), (249.0, 350.0), (452.0, 557.0), (664.0, 780.0))   # s, unload → next load
 LOADS = {"15 kPa": (0, 1), "31 kPa": (2, 3)}
@@ -109,7 +116,8 @@ def summary(recordings) -> dict:
     """The study's numbers: per sex median ± IQR of levels, basal flow, Wilcoxon tests."""
     result = {"basal_pu": {}, "levels": {}, "ranksums": {}}
     for sex, name in (("M", "men"), ("F", "women")):
-        result["basal_pu"][name] = median_iqr([r.baseline_pu for r in recordings if r.sex == sex])
+        pooled = np.concatenate([_window(r.time, r.pu, BASAL) for r in recordings if r.sex == sex])
+        result["basal_pu"][name] = median_iqr(pooled)
     for signal in ("pct", "pu"):
         lv = levels(recordings, signal)
         for (sex, condition, load), x in sorted(lv.items()):

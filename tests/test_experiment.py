@@ -37,6 +37,12 @@ def test_levels_match_the_study(result):
         assert ours_iqr == pytest.approx(iqr, rel=0.35 if "AU" in key else 0.1), key
 
 
+def test_basal_flow_as_the_study(result):
+    for group, (median, iqr) in experiment.STUDY_BASAL.items():
+        assert result["basal_pu"][group][0] == pytest.approx(median, abs=0.5), group
+        assert result["basal_pu"][group][1] == pytest.approx(iqr, rel=0.2), group
+
+
 def test_sex_differences_as_the_study(result):
     for key, (stat, p) in result["ranksums"].items():
         if "[AU]" in key:
