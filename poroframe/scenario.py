@@ -161,17 +161,38 @@ class _Blame:
         return self.path
 
 
-def read_toml(path: str | Path) -> dict:
+def read_toml(path: str | Path, _seen: tuple = ()) -> dict:
+    """The TOML content of a scenario file; ``extends = "OTHER.toml"`` (relative to this file)
+    takes OTHER's content and deep-merges this file's tables over it."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(str(path), "", "no such scenario file")
     try:
         with open(path, "rb") as f:
-            return tomllib.load(f)
+            raw = tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(str(path), "", f"not valid TOML: {e}") from None
     except UnicodeDecodeError as e:
         raise ScenarioError(str(path), "", f"not UTF-8 text: {e}") from None
+    base = raw.pop("extends", None)
+    if base is None:
+        return raw
+    if not isinstance(base, str):
+        raise ScenarioError(str(path), "extends", f"expected the path of a scenario file, got {base!r}")
+    base_path = (path.parent / base).resolve()
+    if base_path in _seen or base_path == path.resolve():
+        raise ScenarioError(str(path), "extends", f"circular extends through {base_path}")
+    return _merge(read_toml(base_path, _seen + (path.resolve(),)), raw)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
 
 
 def apply_overrides(raw: dict, overrides: Sequence[str], source: str = "--set") -> tuple[dict, list[str]]:

@@ -3,13 +3,13 @@ protocol curve of the phalanx scenarios against the table of the data README."""
 
 import math
 import re
-import tomllib
 
 import numpy as np
 import pytest
 
 from poroframe import experiment
 from poroframe.load import Curve
+from poroframe.scenario import read_toml
 from tests.helpers import ROOT, SCENARIOS
 
 DATA = ROOT.parent / "shared" / "data" / "ldf"
@@ -84,7 +84,7 @@ def readme_protocol():
 
 @pytest.mark.parametrize("name", ["phalanx_set1", "phalanx_set2", "phalanx_set3"])
 def test_protocol_curve_follows_the_readme_table(name):
-    raw = tomllib.loads((SCENARIOS / f"{name}.toml").read_text())
+    raw = read_toml(SCENARIOS / f"{name}.toml")      # set2 and set3 extend set1
     curve = Curve(tuple(p[0] for p in raw["curves"]["protocol"]["points"]),
                   tuple(p[1] for p in raw["curves"]["protocol"]["points"]), raw["curves"]["protocol"]["interpolation"])
     shift = raw["time"]["stabilisation"]

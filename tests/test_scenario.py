@@ -128,3 +128,19 @@ def test_dumps_round_trips():
 
     raw = sc.read_toml(SCENARIOS / "terzaghi_column.toml")
     assert tomllib.loads(sc.dumps(raw)) == raw
+
+
+def test_extends_merges_tables_over_the_base(tmp_path):
+    (tmp_path / "child.toml").write_text('extends = "%s"\n[metadata]\nname = "child"\n[phases.solid]\nE = 7000.0\n'
+                                          % (SCENARIOS / "terzaghi_column.toml"))
+    s = sc.load(tmp_path / "child.toml", load_registry())
+    params = dict(s.phases[0].parameters)
+    assert s.metadata["name"] == "child" and params["E"] == 7000.0 and params["nu"] == 0.2
+    assert "load" in s.curves
+
+
+def test_circular_extends_is_an_error(tmp_path, capsys):
+    (tmp_path / "a.toml").write_text('extends = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
+    assert main(["check", str(tmp_path / "a.toml")]) == 2
+    assert "circular extends" in capsys.readouterr().err

@@ -2,11 +2,11 @@
 same probes to 1e-8 relative."""
 
 import json
-import tomllib
 
 import numpy as np
 import pytest
 
+from poroframe.scenario import read_toml
 from tests.helpers import SCENARIOS, read_probes, run_cli
 
 pytestmark = pytest.mark.mpi
@@ -14,7 +14,7 @@ FILES = sorted(SCENARIOS.glob("*.toml"))
 
 
 def short(path):
-    t = tomllib.loads(path.read_text())["time"]
+    t = read_toml(path)["time"]
     end = min(t["end"], t.get("start", 0.0) + 40 * t["dt"])
     return ["--set", f"time.end={end}", "--set", "output.every=0"]
 
