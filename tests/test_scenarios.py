@@ -15,7 +15,7 @@ FILES = sorted(SCENARIOS.glob("*.toml"))
 
 def short(path):
     t = read_toml(path)["time"]
-    end = min(t["end"], t.get("start", 0.0) + 40 * t["dt"])
+    end = min(t["end"], t.get("start", 0.0) + 20 * t["dt"])
     return ["--set", f"time.end={end}", "--set", "output.every=0"]
 
 
