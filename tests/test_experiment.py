@@ -97,3 +97,26 @@ def test_protocol_curve_follows_the_readme_table(name):
             expected = a + (b - a) * 0.5 * (1 - math.cos(math.pi * s))
             assert curve(t + shift) == pytest.approx(expected, abs=1e-6), (name, t)
     assert curve(shift / 2) == 0.0      # nothing during the stabilisation
+
+
+def test_a_folder_without_recordings_is_bad_input(tmp_path, capsys):
+    from poroframe.cli import main
+
+    assert main(["experiment", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    assert "no index.csv" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_report_writes_the_corridor_and_the_comparison(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "scenario.toml").write_text('[metadata]\nname = "fake"\n[time]\nstabilisation = 5.0\n')
+    t = np.arange(0.0, 860.0, 1.0)
+    ldf = np.where(t < 5, np.nan, 100.0)
+    np.savetxt(run / "probes.csv", np.c_[t, ldf], delimiter=",", header="time,ldf_pct", comments="")
+    result = experiment.report(DATA, tmp_path / "out", [run])
+    for name in ("corridor.csv", "corridor.png", "comparison.png", "fit_metrics.csv", "summary.json"):
+        assert (tmp_path / "out" / name).exists(), name
+    row = result["simulations"][0]
+    assert row["simulation"] == "fake" and row["ischaemia_1_pct"] == pytest.approx(100.0)
+    assert 0 < row["fraction_in_iqr"] < 1 and row["rmse_pct_points"] > 10
