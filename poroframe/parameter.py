@@ -48,7 +48,8 @@ class Parameter:
         if self.kind is bool:
             return "true or false"
         if self.kind is Path:
-            return "an existing file (relative paths are taken from the scenario file's folder)"
+            return ("an existing file (a relative path is taken from the scenario file's folder, "
+                    "or from the current folder when given with --set)")
         if self.minimum is None and self.maximum is None:
             return f"any {self.kind.__name__}"
         lo = "-inf" if self.minimum is None else f"{self.minimum:g}"
