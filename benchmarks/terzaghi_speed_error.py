@@ -14,7 +14,6 @@ import csv
 import tempfile
 from pathlib import Path
 
-import numpy as np
 
 from tests.helpers import SCENARIOS, run_inprocess
 from tests.verification import terzaghi

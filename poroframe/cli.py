@@ -9,7 +9,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import poroframe
 from poroframe.errors import PoroframeError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2

@@ -9,12 +9,12 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import basix.ufl
 import numpy as np
 import ufl
-from dolfinx import default_scalar_type, fem, io, mesh as dmesh
+from dolfinx import default_scalar_type, fem, io
 from dolfinx.fem import petsc as fem_petsc
 from mpi4py import MPI
 from petsc4py import PETSc

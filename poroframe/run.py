@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import logging
 import math
-import sys
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import ufl

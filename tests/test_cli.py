@@ -6,8 +6,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-import pytest
 
 from poroframe.cli import main
 from tests.helpers import ROOT, SCENARIOS, read_probes

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import dolfinx
 import numpy as np
-import pytest
 
 from poroframe.environment import blas_vendor, loaded_blas, versions
 

@@ -6,7 +6,7 @@ from mpi4py import MPI
 
 from poroframe.geometry import msh_physical_names
 from poroframe.plugin import load_registry
-from tests.helpers import ROOT, SCENARIOS, read_probes, run_cli, run_inprocess
+from tests.helpers import ROOT, SCENARIOS, read_probes, run_cli
 from tests.verification import terzaghi
 
 MESHES = ROOT.parent / "shared" / "data" / "meshes"

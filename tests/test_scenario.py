@@ -1,8 +1,6 @@
 """Malformed scenarios: exit status 2, a message naming the file, the key and what is allowed,
 and nothing written (tests of poroframe.scenario and poroframe.model through the CLI)."""
 
-import re
-from pathlib import Path
 
 import pytest
 

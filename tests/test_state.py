@@ -3,7 +3,7 @@
 import pytest
 
 from poroframe.errors import PluginError
-from poroframe.phase import Law, Output, Phase, Term
+from poroframe.phase import Law, Phase, Term
 from poroframe.state import State, resolve_laws
 
 

@@ -2,7 +2,6 @@
 
 import math
 
-import numpy as np
 import pytest
 import ufl
 from dolfinx import fem, mesh
