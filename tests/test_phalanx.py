@@ -1,4 +1,4 @@
-"""The phalanx scenarios on the coarse generated mesh, first load cycle, serial and 2 ranks."""
+"""The phalanx scenarios on a coarse generated mesh, first load cycle, serial and 2 ranks."""
 
 import numpy as np
 import pytest
@@ -12,8 +12,10 @@ def test_first_load_cycle_serial_and_two_ranks(tmp_path):
     results = []
     for ranks in (1, 2):
         out = tmp_path / f"r{ranks}"
+        coarse = ["geometry.size_probe=0.8e-3", "geometry.size_inlet=1.5e-3", "geometry.size_far=2.5e-3"]
         r = run_cli(["run", SCENARIOS / "phalanx_set1.toml", "--out", out, "--quiet", "--set", "time.end=110",
-                     "--set", "output.every=0"], ranks=ranks, timeout=900)
+                     "--set", "output.every=0", *[a for s in coarse for a in ("--set", s)]], ranks=ranks,
+                    timeout=900)
         assert r.returncode == 0, r.stderr[-3000:]
         results.append(read_probes(out))
     serial, parallel = results

@@ -30,7 +30,7 @@ def probe_sets(out):
 def assert_same_probes(a, b, rtol=1e-8):
     assert list(a) == list(b)
     for name in a:
-        scale = max(np.max(np.abs(a[name])), 1e-300)
+        scale = max(np.nanmax(np.abs(a[name])), 1e-300)   # blank (NaN) before a reference time
         np.testing.assert_allclose(b[name], a[name], rtol=rtol, atol=rtol * scale, err_msg=name)
 
 
