@@ -83,6 +83,18 @@ def _classify(gmsh, dim, tag):
     return "up_cyl"
 
 
+def _threshold(field, surfaces, size_min, size_max, dist_min, dist_max) -> int:
+    """A gmsh size field: size_min within dist_min of ``surfaces``, growing to size_max at dist_max."""
+    distance = field.add("Distance")
+    field.setNumbers(distance, "SurfacesList", surfaces)
+    threshold = field.add("Threshold")
+    field.setNumber(threshold, "InField", distance)
+    for key, value in (("SizeMin", size_min), ("SizeMax", size_max), ("DistMin", dist_min),
+                       ("DistMax", dist_max)):
+        field.setNumber(threshold, key, value)
+    return threshold
+
+
 def build(comm, p):
     if p["mesh_file"]:
         with Gmsh() as gmsh:
@@ -131,22 +143,9 @@ def build(comm, p):
             gmsh.model.addPhysicalGroup(3, ldf, 2, name="LDF")
             # sizes: fine near the probe, medium near the inlet, coarse elsewhere
             field = gmsh.model.mesh.field
-            near_probe = field.add("Distance")
-            field.setNumbers(near_probe, "SurfacesList", faces["Load_LDF"])
-            probe_size = field.add("Threshold")
-            field.setNumber(probe_size, "InField", near_probe)
-            field.setNumber(probe_size, "SizeMin", p["size_probe"])
-            field.setNumber(probe_size, "SizeMax", p["size_far"])
-            field.setNumber(probe_size, "DistMin", 0.5 * MM)
-            field.setNumber(probe_size, "DistMax", 0.5 * MM + p["refine_distance"])
-            near_inlet = field.add("Distance")
-            field.setNumbers(near_inlet, "SurfacesList", faces["left"])
-            inlet_size = field.add("Threshold")
-            field.setNumber(inlet_size, "InField", near_inlet)
-            field.setNumber(inlet_size, "SizeMin", p["size_inlet"])
-            field.setNumber(inlet_size, "SizeMax", p["size_far"])
-            field.setNumber(inlet_size, "DistMin", 0.5 * MM)
-            field.setNumber(inlet_size, "DistMax", 2 * MM)
+            probe_size = _threshold(field, faces["Load_LDF"], p["size_probe"], p["size_far"],
+                                    0.5 * MM, 0.5 * MM + p["refine_distance"])
+            inlet_size = _threshold(field, faces["left"], p["size_inlet"], p["size_far"], 0.5 * MM, 2 * MM)
             both = field.add("Min")
             field.setNumbers(both, "FieldsList", [probe_size, inlet_size])
             field.setAsBackgroundMesh(both)
