@@ -30,17 +30,9 @@ def mesh_from_gmsh_model(model, comm: MPI.Comm, gdim: int):
     return io.gmshio.model_to_mesh(model, comm, 0, gdim=gdim)
 
 
-def topology_dim(domain) -> int:
-    return domain.topology.dim
-
-
 def connect_facets(domain) -> None:
     tdim = domain.topology.dim
     domain.topology.create_connectivity(tdim - 1, tdim)
-
-
-def coordinates_dtype():
-    return default_scalar_type
 
 
 def constant(domain, value: float):
@@ -103,13 +95,6 @@ def collapse(V):
 def set_subfunction_constant(w, V_sub, value: float) -> None:
     _, dofs = V_sub.collapse()
     w.x.array[dofs] = value
-
-
-def interpolate_expression(target, expr) -> None:
-    """Interpolate a UFL expression into ``target`` (a Function)."""
-    V = target.function_space
-    e = fem.Expression(expr, V.element.interpolation_points())
-    target.interpolate(e)
 
 
 class Interpolator:

@@ -16,6 +16,7 @@ from typing import Mapping
 from poroframe.errors import PluginError, ScenarioError
 from poroframe.geometry import Region
 from poroframe.load import Value
+from poroframe.parameter import did_you_mean
 from poroframe.phase import COMPONENTS, VECTOR, Field, NaturalCondition, Phase
 from poroframe.plugin import Registry
 from poroframe.scenario import Scenario
@@ -158,7 +159,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             facets = sorted(n for n, r in regions.items() if r.dim == facet_dim)
             raise ScenarioError(scenario.blame(where), where,
                                 f"unknown boundary region {bc.region!r}; boundary regions of the "
-                                f"geometry: {', '.join(facets)}" + _hint(bc.region, facets))
+                                f"geometry: {', '.join(facets)}" + did_you_mean(bc.region, facets))
         region = regions[bc.region]
         if bc.key in dirichlet_keys:
             field, component = dirichlet_keys[bc.key]
@@ -179,7 +180,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             raise ScenarioError(scenario.blame(f"{where}.{bc.key}"), f"{where}.{bc.key}",
                                 f"unknown condition {bc.key!r}; allowed: {', '.join(allowed)} "
                                 "(a field or component sets a Dirichlet value; the others are "
-                                "natural conditions of the selected phases)" + _hint(bc.key, allowed))
+                                "natural conditions of the selected phases)" + did_you_mean(bc.key, allowed))
     seen = set()
     for d in dirichlet:
         key = (d.region.name, d.field, d.component)
@@ -201,7 +202,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
         if probe.quantity not in quantities:
             raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
                                 f"unknown quantity {probe.quantity!r}; available with these phases: "
-                                f"{', '.join(quantities)}" + _hint(probe.quantity, quantities))
+                                f"{', '.join(quantities)}" + did_you_mean(probe.quantity, quantities))
         if probe.quantity in fields and fields[probe.quantity].shape == VECTOR and \
                 probe.reduce not in ("normal_flux", "normal_average"):
             raise ScenarioError(scenario.blame(f"{where}.quantity"), f"{where}.quantity",
@@ -211,7 +212,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             names = [DOMAIN] + sorted(regions)
             raise ScenarioError(scenario.blame(f"{where}.region"), f"{where}.region",
                                 f"unknown region {probe.region!r}; allowed: {', '.join(names)}"
-                                + _hint(probe.region, names))
+                                + did_you_mean(probe.region, names))
         on_boundary = probe.region != DOMAIN and regions[probe.region].dim == facet_dim
         if probe.reduce in ("normal_flux", "normal_average") and not on_boundary:
             raise ScenarioError(scenario.blame(f"{where}.reduce"), f"{where}.reduce",
@@ -223,7 +224,7 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
     for name in scenario.output_fields or ():
         if name not in whole:
             raise ScenarioError(scenario.blame("output.fields"), "output.fields",
-                                f"unknown field {name!r}; available: {', '.join(whole)}" + _hint(name, whole))
+                                f"unknown field {name!r}; available: {', '.join(whole)}" + did_you_mean(name, whole))
 
     if scenario.geometry.motion == "updated" and not any(f.moves_mesh for f in fields.values()):
         raise ScenarioError(scenario.blame("geometry.motion"), "geometry.motion",
@@ -257,8 +258,3 @@ def _active_internal(phases, laws, outputs, internals, requested) -> frozenset[s
             stack.extend(by_law[name].requires)
     return frozenset(active)
 
-
-def _hint(name: str, options) -> str:
-    import difflib
-    match = difflib.get_close_matches(name, list(options), n=1)
-    return f" (did you mean {match[0]!r}?)" if match else ""

@@ -94,8 +94,7 @@ class Parameter:
             if not isinstance(value, str):
                 raise bad(f"expected a string, got {value!r}")
             if self.choices is not None and value not in self.choices:
-                hint = difflib.get_close_matches(value, self.choices, n=1)
-                raise bad(f"unknown value {value!r}" + (f" (did you mean {hint[0]!r}?)" if hint else ""))
+                raise bad(f"unknown value {value!r}{did_you_mean(value, self.choices)}")
             return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise bad(f"expected a number, got {value!r}")
@@ -114,13 +113,18 @@ class Parameter:
         return value
 
 
+def did_you_mean(name: str, options) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``options``, or an empty string."""
+    hint = difflib.get_close_matches(name, list(options), n=1)
+    return f" (did you mean {hint[0]!r}?)" if hint else ""
+
+
 def unknown_key(source: str, where: str, key: str, allowed) -> ScenarioError:
     """The error for a key that is not in ``allowed``, with a did-you-mean suggestion."""
     allowed = sorted(allowed)
-    hint = difflib.get_close_matches(key, allowed, n=1)
-    suggestion = f" (did you mean {hint[0]!r}?)" if hint else ""
     listing = ", ".join(allowed) if allowed else "none"
-    return ScenarioError(source, where, f"unknown key {key!r}{suggestion}; allowed keys: {listing}")
+    return ScenarioError(source, where, f"unknown key {key!r}{did_you_mean(key, allowed)}; "
+                                        f"allowed keys: {listing}")
 
 
 def validate_table(parameters: tuple[Parameter, ...], table: Mapping[str, Any], source: str,

@@ -19,7 +19,7 @@ from typing import Any, Mapping, Sequence
 
 from poroframe.errors import ScenarioError
 from poroframe.load import INTERPOLATIONS, Curve, Value
-from poroframe.parameter import REQUIRED, Parameter, unknown_key, validate_table
+from poroframe.parameter import REQUIRED, Parameter, did_you_mean, unknown_key, validate_table
 from poroframe.plugin import Registry
 
 TOP_LEVEL = ("metadata", "geometry", "discretisation", "phases", "boundary", "curves", "time",
@@ -338,7 +338,7 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
             raise ScenarioError(
                 blame(f"phases.{name}"), f"phases.{name}",
                 f"unknown phase {name!r}; registered phases: {', '.join(sorted(registry.phases))}"
-                + _did_you_mean(name, registry.phases))
+                + did_you_mean(name, registry.phases))
         if not isinstance(table, dict):
             raise ScenarioError(blame(f"phases.{name}"), f"phases.{name}", f"expected a table, got {table!r}")
         phases.append(_phase(name, table, registry, blame))
@@ -389,12 +389,6 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
                     tuple(boundary), MappingProxyType(curves), time, solver,
                     MappingProxyType(dict(petsc)), tuple(probes),
                     tuple(fields) if fields is not None else None, output, tuple(overridden))
-
-
-def _did_you_mean(name: str, options) -> str:
-    import difflib
-    hint = difflib.get_close_matches(name, list(options), n=1)
-    return f" (did you mean {hint[0]!r}?)" if hint else ""
 
 
 def load(path: str | Path, registry: Registry, overrides: Sequence[str] = ()) -> Scenario:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections import defaultdict
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 from poroframe.errors import PluginError
 from poroframe.phase import Law, Phase
@@ -132,9 +132,6 @@ class State:
             raise PluginError(f"{self._who} asked for field {name!r}; fields present: "
                               f"{', '.join(sorted(self._fields))}") from None
 
-    def has_field(self, name: str) -> bool:
-        return name in self._fields
-
     def has_law(self, name: str) -> bool:
         """Whether law ``name`` is provided in this run (for optional requirements)."""
         return name in self._laws
@@ -177,7 +174,3 @@ class State:
         """The view handed to one build callable: only its declared laws."""
         return self._view(requires, self._level, who)
 
-
-def build_with(state: State, build: Callable, requires: Iterable[str], who: str, *args):
-    """Call ``build(view, *args)`` with a view restricted to ``requires``."""
-    return build(state.restricted(requires, who), *args)
