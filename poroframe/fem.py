@@ -176,6 +176,55 @@ class NewtonResult:
     linear_iterations: int
     residual_norm: float          # max over blocks of |F_i| / reference_i (scaled, -)
     block_norms: tuple[float, ...]  # |F_i| per block, in that equation's own units
+    factorisations: int = 0       # preconditioner set-ups (e.g. LU factorisations) in this solve
+
+
+@dataclass(frozen=True)
+class Reuse:
+    """When a Newton solver keeps its preconditioner (and, for ``jacobian``, its Jacobian).
+
+    ``mode``: ``none`` (new Jacobian and preconditioner every iteration: the published solver),
+    ``preconditioner`` (new Jacobian every iteration as the Krylov operator, preconditioner kept
+    across iterations and steps), ``jacobian`` (Jacobian and its factorisation kept: the chord
+    method). A kept preconditioner is rebuilt at the next iteration after a linear solve needed
+    more than ``max_linear_iterations`` or failed, after a solve needed more than
+    ``max_newton_iterations``, or when Δt changed by more than ``dt_ratio`` since it was built.
+    """
+
+    mode: str = "none"
+    max_linear_iterations: int = 30
+    max_newton_iterations: int = 4
+    dt_ratio: float = 2.0
+
+
+@dataclass(frozen=True)
+class Split:
+    """A block of unknowns for a fieldsplit preconditioner: its name (the PETSc options prefix
+    ``fieldsplit_NAME_``), its dofs (local, of the whole space) and, for a displacement block,
+    the coordinates [m] of its nodes (rigid-body near-nullspace for algebraic multigrid)."""
+
+    name: str
+    dofs: np.ndarray
+    coordinates: np.ndarray | None = None   # (n_dofs, gdim): the node of each dof
+    components: np.ndarray | None = None    # (n_dofs,): the vector component of each dof
+
+
+_EVENTS = {"residual": "SNESFunctionEval", "jacobian": "SNESJacobianEval", "pc_setup": "PCSetUp",
+           "linear_solve": "KSPSolve"}
+
+
+def start_profiling() -> None:
+    """Start PETSc's event log (cheap); :func:`profile` then reads the time per phase."""
+    PETSc.Log.begin()
+
+
+def profile() -> dict[str, float]:
+    """Seconds spent so far on this rank in residual and Jacobian assembly, preconditioner
+    set-up (LU factorisation, AMG hierarchy) and Krylov iterations (linear_solve excludes
+    pc_setup, which PETSc nests in it)."""
+    t = {k: PETSc.Log.Event(v).getPerfInfo()["time"] for k, v in _EVENTS.items()}
+    t["linear_solve"] = max(0.0, t["linear_solve"] - t["pc_setup"])
+    return t
 
 
 class NewtonSolver:
@@ -186,14 +235,18 @@ class NewtonSolver:
     converged when, for every block i, |F_i| <= rtol·R_i + atol, where the reference R_i is the
     larger of the largest initial residual of block i seen so far in the run and
     max_j |(J P_j x)_i|, the size of the largest coupling term of that equation at the current
-    iterate (P_j keeps block j of x); or when every block's Newton update is below stol relative to the block's solution.
+    iterate (P_j keeps block j of x); or when every block's Newton update is below stol relative
+    to the block's solution. A residual that grows above ``divergence`` times its reference, or
+    is not finite, stops the solve as diverged.
     ``options`` are PETSc options without prefix; each solver gets its own prefix so that runs
-    in one process do not share options.
+    in one process do not share options. ``reuse`` says when the preconditioner is rebuilt;
+    ``splits`` define the blocks of a fieldsplit preconditioner (with ``pc_type = fieldsplit``).
     """
 
     def __init__(self, F, w, bcs: Sequence, options: Mapping[str, Any], blocks: Sequence[np.ndarray],
                  rtol: float, atol: float, stol: float, max_iterations: int,
-                 force_iteration: bool = True, J=None):
+                 force_iteration: bool = True, J=None, reuse: Reuse = Reuse(),
+                 splits: Sequence[Split] = (), divergence: float = 1e10):
         comm = w.function_space.mesh.comm
         if J is None:
             J = ufl.derivative(F, w, ufl.TrialFunction(w.function_space))
@@ -201,14 +254,22 @@ class NewtonSolver:
         self._b = fem_petsc.create_vector(self._L)
         self._A = fem_petsc.create_matrix(self._a)
         self._x = w.x.petsc_vec.copy()
+        self._x0 = self._x.duplicate()
+        self._objects: list = []
         self._Ax, self._xj = self._x.duplicate(), self._x.duplicate()
         self._comm = comm
         owned = self._x.getLocalSize()
         self._blocks = [np.asarray(b, dtype=np.int64)[np.asarray(b) < owned] for b in blocks]
         self._reference = np.zeros(len(self._blocks))
-        self._rtol, self._atol, self._stol = rtol, atol, stol
+        self._rtol, self._atol, self._stol, self._divergence = rtol, atol, stol, divergence
         self._max_it, self._force = max_iterations, force_iteration
         self._last = (np.zeros(len(self._blocks)), 0.0)
+        self._reuse = reuse
+        self._have_pc = False          # a preconditioner (factorisation) exists
+        self._refresh = True           # rebuild it at the next Jacobian evaluation
+        self._pc_dt: float | None = None
+        self._dt: float | None = None
+        self._factorisations = 0
         self.prefix = f"poroframe{next(_solver_ids)}_"
         opts = PETSc.Options()
         for key, value in options.items():
@@ -216,11 +277,45 @@ class NewtonSolver:
         snes = PETSc.SNES().create(comm)
         snes.setOptionsPrefix(self.prefix)
         snes.setFunction(self._residual, self._b)
-        snes.setJacobian(self._jacobian, self._A)
+        self._P = self._A
+        if reuse.mode == "preconditioner":
+            self._P = fem_petsc.create_matrix(self._a)
+            self._objects.append(self._P)
+        snes.setJacobian(self._jacobian, self._A, self._P)
         snes.setFromOptions()
-        snes.getKSP().setFromOptions()
+        ksp = snes.getKSP()
+        if splits:
+            self._set_splits(ksp.getPC(), splits, owned)
+        ksp.setFromOptions()
         snes.setConvergenceTest(self._converged)
         self.snes = snes
+
+    def _set_splits(self, pc, splits: Sequence[Split], owned: int) -> None:
+        start = self._x.getOwnershipRange()[0]
+        pc.setType("fieldsplit")
+        for split in splits:
+            dofs = np.asarray(split.dofs, dtype=np.int64)
+            order = np.argsort(dofs)                    # PETSc wants sorted splits
+            keep = order[dofs[order] < owned]
+            iset = PETSc.IS().createGeneral((start + dofs[keep]).astype(PETSc.IntType), comm=self._comm)
+            if split.coordinates is not None:
+                nsp = _rigid_body_modes(split.coordinates[keep], split.components[keep], self._comm)
+                iset.compose("nearnullspace", nsp)
+                self._objects.append(nsp)
+            pc.setFieldSplitIS((split.name, iset))
+            self._objects.append(iset)
+
+    def set_dt(self, dt: float) -> None:
+        """Tell the solver the step's Δt [s] (a kept preconditioner may be rebuilt)."""
+        self._dt = dt
+        if self._pc_dt is not None and self._reuse.mode != "none":
+            ratio = max(dt / self._pc_dt, self._pc_dt / dt)
+            if ratio > self._reuse.dt_ratio:
+                self._refresh = True
+
+    def refresh(self) -> None:
+        """Rebuild the preconditioner at the next Jacobian evaluation (e.g. after a failure)."""
+        self._refresh = True
 
     def block_norms(self, vec) -> np.ndarray:
         arr = vec.getArray(readonly=True)
@@ -253,6 +348,8 @@ class NewtonSolver:
         self._last = (f, float(scaled.max(initial=0.0)))
         if it == 0 and not np.any(f):
             return Reason.CONVERGED_FNORM_ABS          # an exact equilibrium: nothing to do
+        if it > 0 and self._last[1] > self._divergence:
+            return Reason.DIVERGED_DTOL
         if it == 0 and self._force:
             return Reason.ITERATING
         if np.all(f <= self._rtol * reference + self._atol):
@@ -263,6 +360,10 @@ class NewtonSolver:
                 return Reason.CONVERGED_SNORM_RELATIVE
         if it >= self._max_it:
             return Reason.DIVERGED_MAX_IT
+        if it > 0 and self._reuse.mode != "none":
+            ksp = snes.getKSP()
+            if ksp.getIterationNumber() > self._reuse.max_linear_iterations:
+                self._refresh = True       # the kept preconditioner has gone stale
         return Reason.ITERATING
 
     def _residual(self, snes, x, b) -> None:
@@ -277,29 +378,93 @@ class NewtonSolver:
         fem_petsc.set_bc(b, self._bcs, x, -1.0)
 
     def _jacobian(self, snes, x, A, P) -> None:
+        rebuild = self._reuse.mode == "none" or self._refresh or not self._have_pc
+        # PETSc rebuilds a preconditioner only when its matrix P has changed: a kept one is a P
+        # left untouched (chord: A is P and is not reassembled; lagged: A is a separate matrix)
+        if self._reuse.mode == "jacobian" and not rebuild:
+            return                          # the chord method: keep J and its factorisation
         A.zeroEntries()
         fem_petsc.assemble_matrix(A, self._a, bcs=self._bcs)
         A.assemble()
+        if rebuild and self._P.handle != self._A.handle:
+            self._P.zeroEntries()
+            fem_petsc.assemble_matrix(self._P, self._a, bcs=self._bcs)
+            self._P.assemble()
+        if rebuild:
+            self._have_pc, self._refresh, self._pc_dt = True, False, self._dt
+            self._factorisations += 1
 
     def solve(self) -> NewtonResult:
         self._w.x.petsc_vec.copy(self._x)
+        self._x.copy(self._x0)
+        before = self._factorisations
         self.snes.solve(None, self._x)
         reason = self.snes.getConvergedReason()
+        iterations = self.snes.getIterationNumber()
+        linear = self.snes.getLinearSolveIterations()
+        if reason <= 0 and self._reuse.mode != "none" and self._factorisations == before:
+            # a kept preconditioner may have gone stale: retry once with a fresh one
+            self._refresh = True
+            self._x0.copy(self._x)
+            self.snes.solve(None, self._x)
+            reason = self.snes.getConvergedReason()
+            iterations += self.snes.getIterationNumber()
+            linear += self.snes.getLinearSolveIterations()
+        if self._reuse.mode != "none":
+            if reason <= 0 or iterations > self._reuse.max_newton_iterations:
+                self._refresh = True
         self._x.copy(self._w.x.petsc_vec)
         self._w.x.scatter_forward()
         block_norms, scaled = self._last
         return NewtonResult(converged=reason > 0, reason=_REASONS.get(reason, str(reason)),
-                            iterations=self.snes.getIterationNumber(),
-                            linear_iterations=self.snes.getLinearSolveIterations(),
-                            residual_norm=scaled, block_norms=tuple(float(v) for v in block_norms))
+                            iterations=iterations, linear_iterations=linear,
+                            residual_norm=scaled, block_norms=tuple(float(v) for v in block_norms),
+                            factorisations=self._factorisations - before)
 
     def destroy(self) -> None:
         opts = PETSc.Options()
         for key in list(opts.getAll()):
             if key.startswith(self.prefix):
                 opts.delValue(key)
-        for obj in (self.snes, self._A, self._b, self._x, self._Ax, self._xj):
+        for obj in (self.snes, self._A, self._b, self._x, self._x0, self._Ax, self._xj, *self._objects):
             obj.destroy()
+
+
+def _rigid_body_modes(coordinates: np.ndarray, components: np.ndarray, comm) -> PETSc.NullSpace:
+    """The translations and rotations of a displacement block (its dofs' node coordinates and
+    components), orthonormalised: the near-nullspace of elasticity for algebraic multigrid."""
+    n, gdim = coordinates.shape[0], coordinates.shape[1]
+    modes = []
+    for c in range(gdim):
+        modes.append((components == c).astype(float))
+    x = coordinates
+    rotations = [(0, 1)] if gdim == 2 else [(0, 1), (1, 2), (2, 0)]
+    for i, j in rotations:          # rotation in the (i, j) plane: u_i = -x_j, u_j = x_i
+        m = np.zeros(n)
+        m[components == i] = -x[components == i, j]
+        m[components == j] = x[components == j, i]
+        modes.append(m)
+    vecs = []
+    for m in modes:                 # Gram-Schmidt, globally
+        v = m.copy()
+        for q in vecs:
+            v -= comm.allreduce(float(np.dot(q, v))) * q
+        v /= np.sqrt(comm.allreduce(float(np.dot(v, v))))
+        vecs.append(v)
+    petsc_vecs = []
+    for v in vecs:
+        pv = PETSc.Vec().createMPI((n, PETSc.DECIDE), comm=comm)
+        pv.getArray()[:] = v
+        petsc_vecs.append(pv)
+    return PETSc.NullSpace().create(vectors=petsc_vecs, comm=comm)
+
+
+def dof_coordinates(V_collapsed, gdim: int) -> tuple[np.ndarray, np.ndarray]:
+    """(coordinates [m], component) of every local dof of a collapsed vector space, in its dof
+    order (blocked: dof = node·bs + component)."""
+    bs = V_collapsed.dofmap.index_map_bs
+    nodes = V_collapsed.tabulate_dof_coordinates()[:, :gdim]
+    return np.repeat(nodes, bs, axis=0), np.tile(np.arange(bs), nodes.shape[0])
 
 
 # ----------------------------------------------------------------------------- output

@@ -58,6 +58,7 @@ class ResultsDirectory:
         self.root = comm.rank == 0
         self.info = dict(info)
         self._csv = self._writer = None
+        self._logs: dict[str, tuple] = {}
         check_out_dir(self.path, comm)
         error = None
         self.info.update(status="running", started=_now(), pid=os.getpid(),
@@ -95,6 +96,20 @@ class ResultsDirectory:
             self._writer.writerow([repr(float(t)), *("" if v is None else repr(float(v)) for v in values)])
             self._csv.flush()
 
+    def open_log(self, name: str, header: Sequence[str]) -> None:
+        """A CSV file NAME.csv with one row per call of :meth:`log_row` (e.g. the steps)."""
+        if self.root:
+            f = open(self.path / f"{name}.csv", "w", newline="", encoding="utf-8")
+            self._logs[name] = (f, csv.writer(f))
+            self._logs[name][1].writerow(header)
+            f.flush()
+
+    def log_row(self, name: str, values: Sequence) -> None:
+        if self.root:
+            f, writer = self._logs[name]
+            writer.writerow([repr(float(v)) if isinstance(v, float) else v for v in values])
+            f.flush()
+
     def finish(self, status: str, message: str = "", **extra) -> None:
         """Record the final status (on every rank; written by rank 0)."""
         self.info.update(extra, status=status, message=message, finished=_now())
@@ -102,6 +117,9 @@ class ResultsDirectory:
             if self._csv:
                 self._csv.close()
                 self._csv = None
+            for f, _ in self._logs.values():
+                f.close()
+            self._logs.clear()
             self.write_info()
 
 

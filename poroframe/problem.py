@@ -17,6 +17,7 @@ from poroframe.errors import PluginError, SolveError
 from poroframe.geometry import Geometry
 from poroframe.model import DOMAIN, Model
 from poroframe.phase import COMPONENTS, VECTOR
+from poroframe.solvers import REUSE
 from poroframe.state import State
 
 
@@ -132,10 +133,37 @@ class Problem:
             V_u, _ = fem.collapse(fem.subspace(self.W, n, i))
             self._mover = (fem.MeshMover(domain, V_u), self._sub_dofs[i])
         s = model.scenario.solver
+        reuse = fem.Reuse(REUSE[s["preset"]], s["max_linear_iterations"], s["refactor_newton"],
+                          s["refactor_dt_ratio"])
+        splits = self._splits() if solver_options.get("pc_type") == "fieldsplit" else ()
         self.solver = fem.NewtonSolver(residual, self.w, self.bcs, solver_options, self._sub_dofs,
                                        rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
                                        max_iterations=s["max_iterations"],
-                                       force_iteration=s["force_iteration"])
+                                       force_iteration=s["force_iteration"], reuse=reuse,
+                                       splits=splits, divergence=s["divergence"])
+        self._w_older = None          # the state before the previous one (for extrapolation)
+        self._dt_prev: float | None = None
+        self._scale = np.zeros(n)     # largest norm of each field so far (error estimate)
+
+    def _splits(self) -> tuple:
+        """Fieldsplit blocks: ``u`` = the vector fields (with the node coordinates of their
+        dofs, for the rigid-body near-nullspace), ``p`` = the scalar fields."""
+        n, gdim = len(self.model.fields), self.measures.gdim
+        vec, scal, coords, comps = [], [], [], []
+        for i, f in enumerate(self.model.fields):
+            if f.shape == VECTOR:
+                V, dofs = fem.collapse(fem.subspace(self.W, n, i))
+                x, c = fem.dof_coordinates(V, gdim)
+                vec.append(np.asarray(dofs))
+                coords.append(x[: len(dofs)])
+                comps.append(c[: len(dofs)])
+            else:
+                scal.append(self._sub_dofs[i])
+        if not vec or not scal:
+            raise PluginError("the fieldsplit preset needs a vector field (displacement) and at least "
+                              f"one scalar field; this model has {[f.name for f in self.model.fields]}")
+        return (fem.Split("u", np.concatenate(vec), np.concatenate(coords), np.concatenate(comps)),
+                fem.Split("p", np.sort(np.concatenate(scal))))
 
     # ------------------------------------------------------------------ quantities
     def quantity(self, name: str):
@@ -165,6 +193,38 @@ class Problem:
         for constant, value in self._values:
             constant.value = value(t)
 
+    def predict(self, dt: float, linear: bool) -> None:
+        """Set the initial guess of the step of length ``dt`` [s] and keep the linear
+        extrapolation w_n + Δt/Δt_prev·(w_n − w_{n−1}) of the previous steps for the error
+        estimate; the guess is that extrapolation if ``linear``, else w_n."""
+        self.solver.set_dt(dt)
+        if self._w_older is None:
+            self._predicted = None
+            self.w.x.array[:] = self.w_prev.x.array
+            return
+        r = dt / self._dt_prev
+        self._predicted = self.w_prev.x.array + r * (self.w_prev.x.array - self._w_older)
+        self.w.x.array[:] = self._predicted if linear else self.w_prev.x.array
+
+    def error_estimate(self) -> float | None:
+        """max over fields of |w_i − w_pred_i| / max_run |w_i| (None on the first step)."""
+        if self._predicted is None:
+            return None
+        a, p = self.w.x.array, self._predicted
+        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        local = np.array([[np.dot(a[d] - p[d], a[d] - p[d]), np.dot(a[d], a[d])]
+                          for d in (d[d < owned] for d in self._sub_dofs)])
+        total = self.comm.allreduce(local)
+        self._scale = np.maximum(self._scale, np.sqrt(total[:, 1]))
+        diff = np.sqrt(total[:, 0])
+        ok = self._scale > 0
+        return float(np.max(diff[ok] / self._scale[ok], initial=0.0))
+
+    def restore(self) -> None:
+        """Undo a failed or rejected step: back to the last accepted state."""
+        self.w.x.array[:] = self.w_prev.x.array
+        self.solver.refresh()
+
     def solve(self, step: int, t: float):
         result = self.solver.solve()
         bad = self._non_finite_fields()
@@ -188,6 +248,8 @@ class Problem:
         if self._mover is not None:
             mover, dofs = self._mover
             mover.move(self.w.x.array[dofs], self.w_prev.x.array[dofs])
+        self._w_older = self.w_prev.x.array.copy()
+        self._dt_prev = float(self.dt.value)
         self.w_prev.x.array[:] = self.w.x.array
 
     def _non_finite_fields(self) -> list[str]:

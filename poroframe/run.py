@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-import math
+import resource
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +12,7 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
-from poroframe import fem
+from poroframe import fem, solvers
 from poroframe.environment import versions
 from poroframe.errors import PoroframeError, SolveError
 from poroframe.model import DOMAIN, Model, prepare
@@ -20,21 +20,14 @@ from poroframe.output import ResultsDirectory, check_out_dir, plot_probes
 from poroframe.plugin import Registry
 from poroframe.problem import Problem
 from poroframe.scenario import Scenario, dumps
+from poroframe.stepping import StepControl, TimeStepper, must_points
 
 log = logging.getLogger("poroframe")
 
 
 def petsc_options(scenario: Scenario) -> dict:
-    """PETSc options of the Newton solver: the scenario's [solver] table, then raw pass-through."""
-    s = scenario.solver
-    options = {
-        "snes_type": "newtonls", "snes_linesearch_type": s["line_search"],
-        # convergence is decided block-wise by fem.NewtonSolver; SNES's own limit is a backstop
-        "snes_max_it": s["max_iterations"] + 1, "ksp_type": "preonly", "pc_type": "lu",
-        "pc_factor_mat_solver_type": s["linear_solver"],
-    }
-    options.update(scenario.petsc_options)
-    return options
+    """PETSc options of the Newton solver: the scenario's preset, then raw pass-through."""
+    return solvers.petsc_options(scenario.solver, scenario.petsc_options)
 
 
 @dataclass(frozen=True)
@@ -184,11 +177,22 @@ class FieldOutput:
             self._writer.close()
 
 
-def _progress(step: int, n_steps: int, t: float, result, started: float) -> str:
+def _progress(stepper: TimeStepper, t: float, dt: float, result, started: float) -> str:
     elapsed = _time.perf_counter() - started
-    eta = elapsed / step * (n_steps - step)
-    return (f"step {step:5d}/{n_steps}  t = {t:10.4g} s  newton {result.iterations:2d}  "
-            f"|F|/R = {result.residual_norm:9.3e}  elapsed {elapsed:7.1f} s  ETA {eta:7.1f} s")
+    done = (t - stepper.c.start) / (stepper.c.end - stepper.c.start)
+    eta = elapsed / done * (1 - done) if done > 0 else 0.0
+    total = f"{'~' if stepper.c.adaptive else ''}{stepper.expected_steps}"
+    return (f"step {stepper.step:5d}/{total}  t = {t:10.4g} s  dt = {dt:9.3g} s  newton {result.iterations:2d}  "
+            f"krylov {result.linear_iterations:4d}  |F|/R = {result.residual_norm:9.3e}  "
+            f"elapsed {elapsed:7.1f} s  ETA {eta:7.1f} s")
+
+
+def count(stats: dict, result) -> None:
+    """Add a Newton solve's counts (accepted or not: they all cost time) to the run statistics."""
+    stats["newton_iterations"] += result.iterations
+    stats["linear_iterations"] += result.linear_iterations
+    stats["factorisations"] += result.factorisations
+    stats["max_newton_per_step"] = max(stats["max_newton_per_step"], result.iterations)
 
 
 def default_out(scenario: Scenario) -> Path:
@@ -215,7 +219,9 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
         log.addHandler(handler)
         log.setLevel(logging.INFO)
-    stats = {"steps": 0, "newton_iterations": 0, "linear_iterations": 0, "max_newton_per_step": 0}
+    stats = {"steps": 0, "rejected_steps": 0, "newton_iterations": 0, "linear_iterations": 0,
+             "factorisations": 0, "max_newton_per_step": 0}
+    stepper = None
     problem = writer = None
     status, message = "failed", ""
     try:
@@ -232,32 +238,50 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         results.open_probes([p.name for p in probes])
 
         tm = scenario.time
-        start, end, dt = tm["start"], tm["end"], tm["dt"]
-        n_steps = max(1, math.ceil((end - start) / dt - 1e-9))
+        start = tm["start"]
+        stepper = TimeStepper(StepControl.from_time_table(tm), must_points(scenario))
+        linear_predictor = tm["predictor"] == "linear"
         every = scenario.output["every"]
-        problem.set_time(start, dt)
+        problem.set_time(start, tm["dt"])
         relative = Relative(model.scenario.probes)
         results.probe_row(start, relative(start, [p.value(comm, start) for p in probes]))
+        results.open_log("steps", ["time", "dt", "newton", "krylov", "factorisations", "error",
+                                   "rejected", "wall_s"])
         writer.write(start)
+        fem.start_profiling()
         loop0 = _time.perf_counter()
-        t_prev = start
-        for step in range(1, n_steps + 1):
-            t = min(start + step * dt, end)
-            problem.set_time(t, t - t_prev)
-            result = problem.solve(step, t)
+        while not stepper.done:
+            t, dt = stepper.propose()
+            step = stepper.step + 1
+            problem.set_time(t, dt)
+            problem.predict(dt, linear_predictor)
+            try:
+                result = problem.solve(step, t)
+            except SolveError as e:
+                if not stepper.reject():
+                    raise
+                log.warning("%s; retrying with dt = %g s", e, stepper.propose()[1])
+                problem.restore()
+                continue
+            error = problem.error_estimate() if tm["adaptive"] else None
+            count(stats, result)
+            if not stepper.accept(result.iterations, error):
+                log.info("t = %g s: error estimate %.3g > 2 x tolerance; redoing with dt = %g s",
+                         t, error, stepper.propose()[1])
+                problem.restore()
+                continue
             problem.accept()
-            stats["steps"] = step
-            stats["newton_iterations"] += result.iterations
-            stats["linear_iterations"] += result.linear_iterations
-            stats["max_newton_per_step"] = max(stats["max_newton_per_step"], result.iterations)
+            stats["steps"] = stepper.step
             results.probe_row(t, relative(t, [p.value(comm, t) for p in probes]))
-            if (every and step % every == 0) or step == n_steps:
+            if (every and stepper.step % every == 0) or stepper.done:
                 writer.write(t)
-            line = _progress(step, n_steps, t, result, loop0)
+            results.log_row("steps", [t, dt, result.iterations, result.linear_iterations,
+                                      result.factorisations, "" if error is None else error,
+                                      stepper.rejected, _time.perf_counter() - loop0])
+            line = _progress(stepper, t, dt, result, loop0)
             log.info(line)
             if not quiet and comm.rank == 0:
                 print(line, flush=True)
-            t_prev = t
         status = "completed"
     except SolveError as e:
         message = str(e)
@@ -274,6 +298,11 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         if writer is not None:
             writer.close()
         stats["wall_time_s"] = round(_time.perf_counter() - wall0, 3)
+        if stepper is not None:
+            stats["rejected_steps"] = stepper.rejected
+            stats["profile_s"] = {k: round(comm.allreduce(v, op=MPI.MAX), 3) for k, v in fem.profile().items()}
+        stats["peak_memory_mb"] = round(comm.allreduce(
+            resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.SUM), 1)
         results.finish(status, message, statistics=stats)
         if comm.rank == 0 and scenario.output["plot"] and (out / "probes.csv").exists():
             try:

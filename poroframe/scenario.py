@@ -39,8 +39,39 @@ TIME = (
     Parameter("start", "s", 0.0, "initial time", float),
     Parameter("stabilisation", "s", 0.0, "rest period at the start (reference state for "
               "normalised outputs)", float, 0.0, None),
+    Parameter("adaptive", "-", False, "adapt Δt (see poroframe.stepping): grow it when Newton "
+              "converges easily, cut it back and redo the step when Newton fails, land on every "
+              "curve breakpoint; false: fixed Δt = dt (the reference)", bool),
+    Parameter("dt_min", "s", 0.0, "smallest adaptive Δt (0: dt/1024)", float, 0.0, None),
+    Parameter("dt_max", "s", 0.0, "largest adaptive Δt (0: no limit)", float, 0.0, None),
+    Parameter("growth", "-", 1.5, "adaptive Δt growth factor after an easy step", float, 1.0, 10.0),
+    Parameter("cutback", "-", 0.5, "adaptive Δt factor after a failed step", float, 0.01, 1.0,
+              open_maximum=True),
+    Parameter("easy_newton", "-", 3, "a step is easy (Δt may grow) when Newton needed at most "
+              "this many iterations (not used when error_tolerance > 0)", int, 1, 1000),
+    Parameter("error_tolerance", "-", 0.0, "if > 0: also limit the adaptive Δt by this bound on "
+              "the relative change of each field against its linear extrapolation (a local "
+              "truncation error estimate)", float, 0.0, 1.0),
+    Parameter("predictor", "-", "previous", "initial guess of each step: the previous solution, "
+              "or its linear extrapolation from the two previous steps", str,
+              choices=("previous", "linear")),
 )
 SOLVER = (
+    Parameter("preset", "-", "direct", "linear-solver stack of each Newton iteration (see "
+              "poroframe.solvers): direct = new LU every iteration (the published solver); lagged = "
+              "GMRES preconditioned by a kept LU; chord = kept Jacobian and LU; fieldsplit = "
+              "block AMG preconditioner without factorisation", str,
+              choices=("direct", "lagged", "chord", "fieldsplit")),
+    Parameter("linear_rtol", "-", 1e-8, "relative tolerance of the Krylov solves (lagged, "
+              "fieldsplit)", float, 0.0, 1.0, open_minimum=True, open_maximum=True),
+    Parameter("max_linear_iterations", "-", 30, "a kept preconditioner is rebuilt after a linear "
+              "solve that needed more Krylov iterations than this", int, 1, 10000),
+    Parameter("refactor_newton", "-", 4, "a kept preconditioner (or chord Jacobian) is rebuilt after "
+              "a step that needed more Newton iterations than this", int, 1, 1000),
+    Parameter("refactor_dt_ratio", "-", 2.0, "a kept preconditioner is rebuilt when Δt changed by "
+              "more than this factor since it was built", float, 1.0, None),
+    Parameter("divergence", "-", 1e10, "a Newton solve stops as diverged when a block's residual "
+              "grows above this multiple of its reference", float, 1.0, None, open_minimum=True),
     Parameter("rtol", "-", 1e-9, "a step has converged when every field's residual block is below "
               "rtol times its reference (the largest initial residual of that block so far)",
               float, 0.0, 1.0, open_maximum=True),
@@ -359,6 +390,9 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     if time["end"] <= time["start"]:
         raise ScenarioError(blame("time.end"), "time.end",
                             f"end ({time['end']:g} s) must be after start ({time['start']:g} s)")
+    if time["adaptive"] and time["dt_max"] and time["dt_min"] > time["dt_max"]:
+        raise ScenarioError(blame("time.dt_min"), "time.dt_min",
+                            f"dt_min ({time['dt_min']:g} s) is larger than dt_max ({time['dt_max']:g} s)")
     if time["dt"] > time["end"] - time["start"]:
         raise ScenarioError(blame("time.dt"), "time.dt",
                             f"dt ({time['dt']:g} s) is longer than the simulated interval")

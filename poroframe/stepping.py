@@ -1,0 +1,133 @@
+"""Time-step control: fixed Δt (the reference), or adaptive Δt that lands on must-points.
+
+Adaptive control (``[time] adaptive = true``): after an accepted step Δt is multiplied by
+``growth`` when Newton needed at most ``easy_newton`` iterations, kept otherwise; or — when
+``error_tolerance`` > 0 — set by the error estimate e alone (the largest relative difference per
+field between the solution and its linear extrapolation from the two previous steps, a
+measure of the local truncation error of backward Euler, O(Δt²)):
+Δt_new = Δt·clamp(0.9·√(tol/e), cutback, growth); a step with e > 2·tol is redone with that Δt.
+A step whose Newton solve fails is redone with Δt·cutback, down to ``dt_min``. Every
+must-point (the breakpoints of the load curves, the end of the stabilisation, the reference
+times of relative probes, the end) is landed on exactly: the step before one is stretched by
+up to 25 % or split in two equal steps, never leaving a sliver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Mapping
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """The validated ``[time]`` table's step-control values (seconds, factors)."""
+
+    start: float
+    end: float
+    dt: float
+    adaptive: bool = False
+    dt_min: float = 0.0
+    dt_max: float = 0.0
+    growth: float = 1.5
+    cutback: float = 0.5
+    easy_newton: int = 3
+    error_tolerance: float = 0.0
+
+    def __post_init__(self):
+        # 0 means: dt/1024 for dt_min, no limit (the whole interval) for dt_max
+        if self.dt_min <= 0:
+            object.__setattr__(self, "dt_min", self.dt / 1024)
+        if self.dt_max <= 0:
+            object.__setattr__(self, "dt_max", self.end - self.start)
+
+    @classmethod
+    def from_time_table(cls, time: Mapping) -> "StepControl":
+        return cls(time["start"], time["end"], time["dt"], time["adaptive"], time["dt_min"],
+                   time["dt_max"], time["growth"], time["cutback"], time["easy_newton"],
+                   time["error_tolerance"])
+
+
+class TimeStepper:
+    """Proposes the next (t, Δt) and learns from how each step went."""
+
+    def __init__(self, control: StepControl, must_points: Iterable[float] = ()):
+        self.c = control
+        self.t = control.start
+        self.step = 0
+        self.rejected = 0
+        span = control.end - control.start
+        self._tiny = 1e-12 * max(span, abs(control.end))
+        points = {control.end, *must_points} if control.adaptive else {control.end}
+        self._must = sorted(p for p in points if control.start + self._tiny < p <= control.end)
+        self._dt = min(control.dt, control.dt_max) if control.adaptive else control.dt
+        self._n_fixed = max(1, math.ceil(span / control.dt - 1e-9))
+        self._pending: tuple[float, float] | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.t >= self.c.end - self._tiny
+
+    @property
+    def expected_steps(self) -> int:
+        """Steps of a fixed-Δt run; for an adaptive one the count so far plus the rest at Δt."""
+        if not self.c.adaptive:
+            return self._n_fixed
+        return self.step + max(1, math.ceil((self.c.end - self.t) / self._dt - 1e-9))
+
+    def propose(self) -> tuple[float, float]:
+        """(t_{n+1}, Δt) of the next step."""
+        if not self.c.adaptive:
+            t_new = min(self.c.start + (self.step + 1) * self.c.dt, self.c.end)
+            self._pending = (t_new, t_new - self.t)
+            return self._pending
+        dt = self._dt
+        m = next(p for p in self._must if p > self.t + self._tiny)
+        gap = m - self.t
+        if gap <= 1.25 * dt and gap <= self.c.dt_max * (1 + 1e-12):
+            dt = gap
+        elif gap < 2 * dt:
+            dt = gap / 2
+        self._pending = (self.t + dt if dt != gap else m, dt)
+        return self._pending
+
+    def accept(self, newton_iterations: int, error: float | None = None) -> bool:
+        """Record the proposed step's outcome; False if its error asks for a redo (then propose
+        again)."""
+        t_new, dt = self._pending
+        if not self.c.adaptive:
+            self.t, self.step = t_new, self.step + 1
+            return True
+        control_by_error = error is not None and self.c.error_tolerance > 0
+        factor = self.c.growth if newton_iterations <= self.c.easy_newton or control_by_error else 1.0
+        if control_by_error:
+            ratio = 0.9 * math.sqrt(self.c.error_tolerance / max(error, 1e-300))
+            factor = min(factor, max(self.c.cutback, min(self.c.growth, ratio)))
+            if error > 2 * self.c.error_tolerance and dt > self.c.dt_min * (1 + 1e-9):
+                self._dt = max(self.c.dt_min, dt * factor)
+                self.rejected += 1
+                return False
+        # a step shortened to land on a must-point does not shrink the next proposal
+        base = max(dt, self._dt) if factor >= 1 else dt
+        self._dt = min(self.c.dt_max, max(self.c.dt_min, base * factor))
+        self.t, self.step = t_new, self.step + 1
+        return True
+
+    def reject(self) -> bool:
+        """The proposed step failed: cut Δt back; False when Δt is already at dt_min (or fixed)."""
+        _, dt = self._pending
+        if not self.c.adaptive or dt <= self.c.dt_min * (1 + 1e-9):
+            return False
+        self._dt = max(self.c.dt_min, dt * self.c.cutback)
+        self.rejected += 1
+        return True
+
+
+def must_points(scenario) -> list[float]:
+    """Times an adaptive run lands on: every curve point, the end of the stabilisation, the
+    reference times of relative probes."""
+    points = [t for curve in scenario.curves.values() for t in curve.times]
+    if scenario.time["stabilisation"] > 0:
+        points.append(scenario.time["start"] + scenario.time["stabilisation"])
+    points += [p.relative_to_time for p in scenario.probes if p.relative_to_time >= 0]
+    return points
