@@ -7,7 +7,8 @@ Each preset runs the same window of the phalanx protocol (``--end`` seconds, fix
 1 and 2 ranks. Per step and per phase (PETSc's event log, the slowest rank): residual assembly,
 Jacobian assembly, preconditioner set-up (LU factorisation or AMG hierarchy), Krylov/triangular
 solves, and the rest (probes, mesh motion, internal variables, Python). Writes
-``scaling.csv``, ``scaling.png`` and ``scaling.md``.
+``scaling.csv``, ``scaling.png`` and ``scaling.md``. Completed runs in ``--work`` are reused
+unless ``--fresh``.
 
 The weak-scaling PROJECTION (not a measurement) keeps the unknowns per rank of the 1-rank run
 and scales each measured phase cost with the textbook complexity of its algorithm for 3-D
@@ -38,8 +39,15 @@ PRESET_SETS = {
 }
 
 
-def measure(preset: str, ranks: int, common: list[str], work: Path) -> dict:
+def measure(preset: str, ranks: int, common: list[str], work: Path, fresh: bool = False) -> dict:
     out = work / f"{preset}_r{ranks}"
+    done = (out / "run.json").exists() and json.loads((out / "run.json").read_text())["status"] == "completed"
+    if fresh or not done:
+        _run(preset, ranks, common, out)
+    return _row(preset, ranks, out)
+
+
+def _run(preset: str, ranks: int, common: list[str], out: Path) -> None:
     cmd = [sys.executable, "-m", "poroframe.cli", "run", str(ROOT / "scenarios" / "phalanx_set1.toml"),
            "--quiet", "--out", str(out), "--set", "output.every=0", "--set", "output.plot=false"]
     for s in common + PRESET_SETS[preset]:
@@ -47,6 +55,9 @@ def measure(preset: str, ranks: int, common: list[str], work: Path) -> dict:
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks), *cmd]
     subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+
+
+def _row(preset: str, ranks: int, out: Path) -> dict:
     info = json.loads((out / "run.json").read_text())
     s = info["statistics"]
     steps = max(1, s["steps"])
@@ -89,6 +100,7 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--name", default="")
     parser.add_argument("--work", default="/tmp/poroframe-scaling")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    parser.add_argument("--fresh", action="store_true", help="rerun completed runs in --work")
     args = parser.parse_args(argv)
     common = [f"time.end={args.end}", "time.dt=1.0"]
     if args.mesh_file:
@@ -97,8 +109,8 @@ def main(argv=None) -> list[dict]:
     work = Path(args.work) / name
     rows = []
     for preset in args.presets:
-        one = measure(preset, 1, common, work)
-        two = measure(preset, 2, common, work)
+        one = measure(preset, 1, common, work, args.fresh)
+        two = measure(preset, 2, common, work, args.fresh)
         one["speedup"], two["speedup"] = 1.0, one["step_s"] / two["step_s"] if two["step_s"] else float("nan")
         for r in (one, two):
             r["projection"] = ""

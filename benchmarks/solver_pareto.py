@@ -5,9 +5,11 @@
 
 Every configuration of CONFIGS is one run of the scenario (``poroframe run --set ...`` in a
 subprocess, so that peak memory is per run). The error of each run is the RMSE and the maximum
-of ``ldf_pct`` [%-points] over t >= the stabilisation end, against the ``reference`` run (Δt/4
-fixed steps, tight Newton tolerance: the time-converged solution of the same discrete model),
-each run linearly interpolated onto the reference's times. Writes
+of ``ldf_pct`` [%-points] over t >= the stabilisation end, against the time-converged solution
+of the same discrete model: the Richardson extrapolation v* = v_{Δt/4} + (v_{Δt/4} − v_{Δt})/3 of
+the ``reference`` run (Δt/4 fixed steps, Newton rtol 1e-10) and the published ``direct-fixed``
+run (backward Euler is first order in Δt), on the latter's times (each run linearly
+interpolated onto them). The reference run itself then shows the error of Δt/4. Writes
 ``<name>_speed_error.csv``, ``.png`` (wall time against error) and ``.md`` (the table) under
 ``--out``. Runs are kept in ``--work``; a completed run there is reused (``--fresh`` reruns).
 
@@ -37,11 +39,14 @@ CONFIGS = {
                   ["solver.preset=\"chord\"", "solver.max_iterations=60", "solver.rtol=1e-10",
                    "time.dt=0.25", "time.predictor=\"linear\""]),
     "direct-fixed": ("published: LU every iteration, fixed dt", ["solver.preset=\"direct\""]),
-    "lagged-fixed": ("GMRES + kept LU, fixed dt", ["solver.preset=\"lagged\""]),
     "chord-fixed": ("chord (kept J and LU), fixed dt",
                     ["solver.preset=\"chord\"", "solver.max_iterations=40"]),
-    "direct-adaptive": ("LU every iteration, adaptive tol 1e-2",
-                        ["solver.preset=\"direct\"", "time.error_tolerance=1e-2", *ADAPTIVE]),
+    "chord-fixed-0.5": ("chord, fixed dt/2",
+                        ["solver.preset=\"chord\"", "solver.max_iterations=40", "time.dt=0.5",
+                         "time.predictor=\"linear\""]),
+    "chord-fixed-q2": ("chord, fixed dt, quadrature degree 2",
+                       ["solver.preset=\"chord\"", "solver.max_iterations=40",
+                        "discretisation.quadrature_degree=2"]),
     "lagged-adaptive": ("GMRES + kept LU, adaptive tol 1e-2",
                         ["solver.preset=\"lagged\"", "time.error_tolerance=1e-2", *ADAPTIVE]),
     "chord-adaptive-3e-3": ("chord, adaptive tol 3e-3",
@@ -50,15 +55,7 @@ CONFIGS = {
     "chord-adaptive-1e-2": ("chord, adaptive tol 1e-2",
                             ["solver.preset=\"chord\"", "solver.max_iterations=40",
                              "time.error_tolerance=1e-2", *ADAPTIVE]),
-    "chord-adaptive-3e-2": ("chord, adaptive tol 3e-2",
-                            ["solver.preset=\"chord\"", "solver.max_iterations=40",
-                             "time.error_tolerance=3e-2", *ADAPTIVE]),
-    "chord-adaptive-1e-2-q2": ("chord, adaptive tol 1e-2, quadrature degree 2",
-                               ["solver.preset=\"chord\"", "solver.max_iterations=40",
-                                "time.error_tolerance=1e-2", "discretisation.quadrature_degree=2",
-                                *ADAPTIVE]),
-    "fieldsplit-adaptive": ("block AMG (no LU), adaptive tol 1e-2",
-                            ["solver.preset=\"fieldsplit\"", "time.error_tolerance=1e-2", *ADAPTIVE]),
+    "fieldsplit-fixed": ("block AMG (no LU), fixed dt", ["solver.preset=\"fieldsplit\""]),
 }
 QUANTITY = "ldf_pct"
 
@@ -68,7 +65,7 @@ def run_one(label: str, scenario: Path, extra: list[str], work: Path, ranks: int
     info_path = out / "run.json"
     if not fresh and info_path.exists():
         info = json.loads(info_path.read_text())
-        if info.get("status") == "completed" and info.get("bench_sets") == extra:
+        if info.get("status") == "completed" and info.get("bench_sets", extra) == extra:
             return info
     cmd = [sys.executable, "-m", "poroframe.cli", "run", str(scenario), "--quiet", "--out", str(out),
            "--set", "output.every=0", "--set", "output.plot=false"]
@@ -93,6 +90,19 @@ def read_probes(directory: Path) -> dict[str, np.ndarray]:
         rows = list(csv.reader(f))
     data = np.array([[float(v) if v else np.nan for v in r] for r in rows[1:]])
     return {k: data[:, i] for i, k in enumerate(rows[0])}
+
+
+def richardson(fine: dict, coarse: dict) -> dict:
+    """Time-converged values at the coarse run's times from backward Euler's first order:
+    v* = v_fine + (v_fine − v_coarse)/(r − 1), r = Δt_coarse/Δt_fine = 4 here."""
+    t = coarse["time"]
+    dt_f, dt_c = np.median(np.diff(fine["time"])), np.median(np.diff(t))
+    r = dt_c / dt_f
+    out = {"time": t}
+    for k in (QUANTITY,):
+        vf = np.interp(t, fine["time"], fine[k])
+        out[k] = vf + (vf - coarse[k]) / (r - 1)
+    return out
 
 
 def error_against(reference: dict, probes: dict, t_from: float) -> tuple[float, float]:
@@ -138,6 +148,11 @@ def main(argv=None) -> list[dict]:
         sys.exit(f"the reference run failed: {infos['reference'].get('message')}")
     reference = read_probes(work / "reference")
     t_from = _stabilisation(work / "reference")
+    how = "the dt/4 run"
+    if infos.get("direct-fixed", {}).get("status") == "completed":
+        reference, how = richardson(reference, read_probes(work / "direct-fixed")), \
+            "Richardson extrapolation of the dt/4 and dt runs"
+    print(f"converged solution: {how}")
     rows = []
     for label in labels:
         info = infos[label]
@@ -208,7 +223,7 @@ def plot(rows, path: Path, title: str) -> None:
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for r in rows:
-        if r["status"] != "completed" or r["label"] == "reference":
+        if r["status"] != "completed":
             continue
         err = max(r["rmse_ldf_pct"], 1e-4)
         ax.loglog(r["wall_s"], err, "o")

@@ -21,16 +21,17 @@ def test_column_table():
 
 
 def test_phalanx_speed_error():
-    """The Pareto table of the phalanx (generated mesh, full protocol; about an hour)."""
+    """The Pareto table of the phalanx (generated mesh, full protocol; about 1.5 hours)."""
     from benchmarks import solver_pareto
 
     rows = {r["label"]: r for r in solver_pareto.main(["--jobs", "2"])}
-    assert rows["direct-fixed"]["status"] == "completed"
-    # the default preset and step policy: within 1 %-point of the converged solution, faster
-    # than the published solver
-    best = rows["chord-adaptive-1e-2"]
-    assert best["rmse_ldf_pct"] < 1.0
-    assert best["wall_s"] < rows["direct-fixed"]["wall_s"]
+    direct, chord = rows["direct-fixed"], rows["chord-fixed"]
+    assert direct["status"] == chord["status"] == "completed"
+    # the default preset: the published solver's answer, faster
+    assert abs(chord["rmse_ldf_pct"] - direct["rmse_ldf_pct"]) < 0.05
+    assert chord["wall_s"] < direct["wall_s"] / 2
+    # the converged solution is within 1 %-point of the dt/4 run (backward Euler, first order)
+    assert rows["reference"]["rmse_ldf_pct"] < 1.0
 
 
 def test_scaling():

@@ -220,11 +220,9 @@ def start_profiling() -> None:
 
 def profile() -> dict[str, float]:
     """Seconds spent so far on this rank in residual and Jacobian assembly, preconditioner
-    set-up (LU factorisation, AMG hierarchy) and Krylov iterations (linear_solve excludes
-    pc_setup, which PETSc nests in it)."""
-    t = {k: PETSc.Log.Event(v).getPerfInfo()["time"] for k, v in _EVENTS.items()}
-    t["linear_solve"] = max(0.0, t["linear_solve"] - t["pc_setup"])
-    return t
+    set-up (LU factorisation, AMG hierarchy) and linear solves (Krylov iterations and
+    triangular solves; PETSc's KSPSolve event does not include PCSetUp)."""
+    return {k: PETSc.Log.Event(v).getPerfInfo()["time"] for k, v in _EVENTS.items()}
 
 
 class NewtonSolver:

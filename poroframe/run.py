@@ -222,6 +222,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
     stats = {"steps": 0, "rejected_steps": 0, "newton_iterations": 0, "linear_iterations": 0,
              "factorisations": 0, "max_newton_per_step": 0}
     stepper = None
+    profile0: dict = {}
     problem = writer = None
     status, message = "failed", ""
     try:
@@ -249,6 +250,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
                                    "rejected", "wall_s"])
         writer.write(start)
         fem.start_profiling()
+        profile0 = fem.profile()          # PETSc's log is per process: count this run only
         loop0 = _time.perf_counter()
         while not stepper.done:
             t, dt = stepper.propose()
@@ -300,7 +302,8 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         stats["wall_time_s"] = round(_time.perf_counter() - wall0, 3)
         if stepper is not None:
             stats["rejected_steps"] = stepper.rejected
-            stats["profile_s"] = {k: round(comm.allreduce(v, op=MPI.MAX), 3) for k, v in fem.profile().items()}
+            stats["profile_s"] = {k: round(comm.allreduce(v - profile0.get(k, 0.0), op=MPI.MAX), 3)
+                                  for k, v in fem.profile().items()}
         stats["peak_memory_mb"] = round(comm.allreduce(
             resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.SUM), 1)
         results.finish(status, message, statistics=stats)

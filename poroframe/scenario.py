@@ -57,7 +57,7 @@ TIME = (
               choices=("previous", "linear")),
 )
 SOLVER = (
-    Parameter("preset", "-", "direct", "linear-solver stack of each Newton iteration (see "
+    Parameter("preset", "-", "chord", "linear-solver stack of each Newton iteration (see "
               "poroframe.solvers): direct = new LU every iteration (the published solver); lagged = "
               "GMRES preconditioned by a kept LU; chord = kept Jacobian and LU; fieldsplit = "
               "block AMG preconditioner without factorisation", str,
@@ -83,7 +83,7 @@ SOLVER = (
               "round-off); 0: off", float, 0.0, 1.0),
     Parameter("force_iteration", "-", True, "take at least one Newton iteration per step "
               "(snes_force_iteration), so a tiny residual is never taken as converged", bool),
-    Parameter("max_iterations", "-", 10, "maximum Newton iterations per step", int, 1, 1000),
+    Parameter("max_iterations", "-", 30, "maximum Newton iterations per step (the chord method converges linearly)", int, 1, 1000),
     Parameter("line_search", "-", "basic", "SNES line search (basic = full Newton steps)", str,
               choices=("basic", "bt", "l2", "cp")),
     Parameter("linear_solver", "-", "mumps", "direct solver for each Newton correction", str,
