@@ -130,7 +130,8 @@ def main(argv=None) -> list[dict]:
     args = parser.parse_args(argv)
 
     scenario = Path(args.scenario).resolve()
-    common = []
+    # the published quadrature degree unless a configuration says otherwise
+    common = ["discretisation.quadrature_degree=4"]
     if args.mesh_file:
         common.append(f"geometry.mesh_file=\"{Path(args.mesh_file).resolve()}\"")
     if args.end:

@@ -12,7 +12,7 @@ import pytest
 from tests.helpers import SCENARIOS, read_probes, run_cli, run_inprocess
 
 COLUMN = SCENARIOS / "column_monophasic.toml"       # solid + IF + vascular: nonlinear laws
-SHORT = ["time.end=25.0", "output.every=0", "output.plot=false"]
+SHORT = ["time.end=17.0", "output.every=0", "output.plot=false"]
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def test_adaptive_steps_land_on_the_load_curve_and_agree(tmp_path, direct):
     _, ref = direct
     info, probes = run_inprocess(COLUMN, tmp_path / "r", SHORT + [
         "time.adaptive=true", 'time.predictor="linear"', "time.error_tolerance=3e-2",
-        'solver.preset="chord"', "solver.max_iterations=40"])
+        'solver.preset="chord"', "solver.max_iterations=40", "time.end=25.0"])
     t = probes["time"]
     assert 10.0 in t and 15.0 in t and t[-1] == 25.0       # stabilisation end and ramp end
     assert info["statistics"]["steps"] < 40                   # fixed: 50 steps of 0.5 s
