@@ -265,6 +265,7 @@ class NewtonSolver:
         self._reuse = reuse
         self._have_pc = False          # a preconditioner (factorisation) exists
         self._refresh = True           # rebuild it at the next Jacobian evaluation
+        self._every_iteration = False  # plain Newton (the retry after a failed solve)
         self._pc_dt: float | None = None
         self._dt: float | None = None
         self._factorisations = 0
@@ -376,7 +377,7 @@ class NewtonSolver:
         fem_petsc.set_bc(b, self._bcs, x, -1.0)
 
     def _jacobian(self, snes, x, A, P) -> None:
-        rebuild = self._reuse.mode == "none" or self._refresh or not self._have_pc
+        rebuild = self._reuse.mode == "none" or self._every_iteration or self._refresh or not self._have_pc
         # PETSc rebuilds a preconditioner only when its matrix P has changed: a kept one is a P
         # left untouched (chord: A is P and is not reassembled; lagged: A is a separate matrix)
         if self._reuse.mode == "jacobian" and not rebuild:
@@ -400,14 +401,16 @@ class NewtonSolver:
         reason = self.snes.getConvergedReason()
         iterations = self.snes.getIterationNumber()
         linear = self.snes.getLinearSolveIterations()
-        if reason <= 0 and self._reuse.mode != "none" and self._factorisations == before:
-            # a kept preconditioner may have gone stale: retry once with a fresh one
-            self._refresh = True
+        if reason <= 0 and self._reuse.mode != "none":
+            # a kept preconditioner may have gone stale, or the chord method diverged: retry
+            # once as plain Newton (fresh Jacobian and preconditioner at every iteration)
+            self._every_iteration = True
             self._x0.copy(self._x)
             self.snes.solve(None, self._x)
             reason = self.snes.getConvergedReason()
             iterations += self.snes.getIterationNumber()
             linear += self.snes.getLinearSolveIterations()
+            self._every_iteration, self._refresh = False, True
         if self._reuse.mode != "none":
             if reason <= 0 or iterations > self._reuse.max_newton_iterations:
                 self._refresh = True

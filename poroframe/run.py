@@ -133,7 +133,7 @@ class Relative:
                     raise PoroframeError(f"probe {i}: value 0 at the reference time {t:g} s; cannot "
                                          "report it relative to that")
                 self._ref[i] = v
-            out.append(None if self._ref[i] is None else 100.0 * v / self._ref[i])
+            out.append(None if self._ref[i] is None else 100.0 * (v / self._ref[i]))
         return out
 
 

@@ -23,7 +23,8 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                15 orders of magnitude in SI units.)
 =============  ====================================================================================
 
-Whatever the preset, a failed solve with a kept preconditioner is retried once with a fresh one
+Whatever the preset, a failed solve with a kept preconditioner (or a diverging chord iteration)
+is retried once as plain Newton — a fresh Jacobian and preconditioner at every iteration —
 before it counts as failed.
 """
 

@@ -17,7 +17,7 @@ SHORT = ["time.end=17.0", "output.every=0", "output.plot=false"]
 
 @pytest.fixture(scope="module")
 def direct(tmp_path_factory):
-    return run_inprocess(COLUMN, tmp_path_factory.mktemp("direct") / "r", SHORT)
+    return run_inprocess(COLUMN, tmp_path_factory.mktemp("direct") / "r", SHORT + ['solver.preset="direct"'])
 
 
 @pytest.mark.parametrize("preset", ["lagged", "chord", "fieldsplit"])
