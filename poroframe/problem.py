@@ -148,13 +148,14 @@ class Problem:
     def _splits(self) -> tuple:
         """Fieldsplit blocks: ``u`` = the vector fields (with the node coordinates of their
         dofs, for the rigid-body near-nullspace), ``p`` = the scalar fields."""
-        n, gdim = len(self.model.fields), self.measures.gdim
+        gdim = self.measures.gdim
         vec, scal, coords, comps = [], [], [], []
         for i, f in enumerate(self.model.fields):
             if f.shape == VECTOR:
-                V, dofs = fem.collapse(fem.subspace(self.W, n, i))
+                V, _ = self.field_function(f.name)
+                dofs = self._sub_dofs[i]
                 x, c = fem.dof_coordinates(V, gdim)
-                vec.append(np.asarray(dofs))
+                vec.append(dofs)
                 coords.append(x[: len(dofs)])
                 comps.append(c[: len(dofs)])
             else:
