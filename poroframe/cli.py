@@ -1,6 +1,7 @@
 """The ``poroframe`` command line.
 
-Exit status: 0 success, 1 a run failed, 2 bad input (nothing written).
+Exit status: 0 success, 1 a run failed, 2 bad input (nothing written), 3 a run stopped by
+SIGTERM/SIGUSR1 (resumable with ``poroframe run --resume DIR``).
 """
 
 from __future__ import annotations
@@ -9,9 +10,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from poroframe.errors import PoroframeError
+from poroframe.errors import PoroframeError, ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+_LABELS = {2: "error", 3: "stopped"}
 
 
 def _registry():
@@ -62,12 +64,28 @@ def cmd_check(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from poroframe.run import default_out, run
+    from poroframe.run import default_out, resume_run, run
 
     from mpi4py import MPI
 
     from poroframe.sweep import run_sweep
 
+    if args.resume:
+        if args.out:
+            raise ScenarioError("--out", "", "--resume continues in its own directory; leave --out out")
+        before = _status(args.resume)
+        info = resume_run(Path(args.resume), _registry(), overrides=args.set or (),
+                          scenario_file=Path(args.file) if args.file else None, quiet=args.quiet)
+        if MPI.COMM_WORLD.rank == 0:
+            if before == "completed":
+                print(f"poroframe: {args.resume} is a completed run; nothing to resume")
+            else:
+                seg = info["segments"][-1]
+                print(f"poroframe: resumed from step {seg['from_step']} ({seg['checkpoint']}); "
+                      f"{info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {args.resume}/")
+        return EXIT_OK
+    if not args.file:
+        raise ScenarioError("poroframe run", "", "give a scenario file, or --resume DIR")
     registry, scenarios = _load(args)
     out = Path(args.out) if args.out else default_out(scenarios[0][1])
     if len(scenarios) > 1 or scenarios[0][0]:
@@ -80,6 +98,20 @@ def cmd_run(args) -> int:
     if MPI.COMM_WORLD.rank == 0:
         print(f"poroframe: {info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {out}/")
     return EXIT_OK
+
+
+def _status(out) -> str | None:
+    from mpi4py import MPI
+
+    from poroframe.output import read_info
+
+    status = None
+    if MPI.COMM_WORLD.rank == 0:
+        try:
+            status = read_info(Path(out)).get("status")
+        except PoroframeError:
+            status = None
+    return MPI.COMM_WORLD.bcast(status, root=0)
 
 
 def cmd_experiment(args) -> int:
@@ -131,13 +163,20 @@ def build_parser() -> argparse.ArgumentParser:
     for name, func, text in (("check", cmd_check, "validate a scenario without building anything"),
                              ("run", cmd_run, "run a scenario")):
         p = sub.add_parser(name, help=text, description=text)
-        p.add_argument("file", help="scenario TOML file")
+        if name == "run":
+            p.add_argument("file", nargs="?", help="scenario TOML file (with --resume: optional, then "
+                                                   "checked against the run's)")
+        else:
+            p.add_argument("file", help="scenario TOML file")
         p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
                        help="override a scenario key (repeatable); VALUE is read as TOML")
         p.set_defaults(func=func)
         if name == "run":
             p.add_argument("--out", help="results directory (default results/<metadata.name>)")
             p.add_argument("--quiet", action="store_true", help="no progress line")
+            p.add_argument("--resume", metavar="DIR", help="continue the killed, stopped or failed run "
+                           "in results directory DIR from its newest good checkpoint (any number of "
+                           "ranks; --set may change [solver] and [checkpoint] keys only)")
     return parser
 
 
@@ -152,7 +191,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except PoroframeError as e:
-        print(f"poroframe {args.command}: {'error' if e.exit_code == 2 else 'failed'}: {e}", file=sys.stderr)
+        print(f"poroframe {args.command}: {_LABELS.get(e.exit_code, 'failed')}: {e}", file=sys.stderr)
         return e.exit_code
 
 

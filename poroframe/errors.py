@@ -25,6 +25,9 @@ class ScenarioError(PoroframeError):
         location = f"{source}: [{where}]" if where else f"{source}"
         super().__init__(f"{location}: {message}")
 
+    def __reduce__(self):   # picklable: broadcast from rank 0 to the others
+        return type(self), (self.source, self.where, self.message)
+
 
 class PluginError(PoroframeError):
     """Plugins that cannot work together (missing, duplicated or circular state laws). Exit 2."""
@@ -36,3 +39,9 @@ class SolveError(PoroframeError):
     """A run that cannot continue: says what failed and where (step, time, field). Exit 1."""
 
     exit_code = 1
+
+
+class RunStopped(PoroframeError):
+    """A run stopped by SIGTERM/SIGUSR1 at the end of a step (resumable). Exit 3."""
+
+    exit_code = 3

@@ -24,6 +24,43 @@ from poroframe.phase import VECTOR, Field
 _solver_ids = itertools.count()
 
 
+# ----------------------------------------------------------------------------- JIT
+def _comm_of(form):
+    return form.ufl_domain().ufl_cargo().comm
+
+
+def jit(comm: MPI.Comm, compile_):
+    """Run ``compile_`` (which JIT-compiles a form or expression) safely against other jobs and
+    killed ones sharing the cache directory.
+
+    DOLFINx compiles on rank 0 and then loads on the other ranks; FFCx marks a module being
+    compiled by creating its ``.c`` file and waits (10 s by default) for a ``.c.cached`` marker
+    that a process killed while compiling never writes. Here rank 0 holds an exclusive lock on
+    the cache directory while it compiles, so any ``.c`` without its marker found under the
+    lock is stale and removed; another job waits for the lock instead of timing out. The lock
+    dies with its process.
+    """
+    import fcntl
+
+    from dolfinx import jit as dolfinx_jit
+
+    lock = None
+    if comm.rank == 0:
+        cache = Path(dolfinx_jit.get_options()["cache_dir"])
+        cache.mkdir(parents=True, exist_ok=True)
+        lock = open(cache / "poroframe.lock", "w")
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        for c_file in cache.glob("*.c"):
+            if not c_file.with_suffix(".c.cached").exists():
+                c_file.unlink(missing_ok=True)
+    try:
+        return compile_()
+    finally:
+        if lock is not None:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+            lock.close()
+
+
 # ----------------------------------------------------------------------------- meshes
 def mesh_from_gmsh_model(model, comm: MPI.Comm, gdim: int):
     """(mesh, cell_tags, facet_tags) from the gmsh model held on rank 0."""
@@ -102,7 +139,8 @@ class Interpolator:
 
     def __init__(self, target, expr):
         self.target = target
-        self._expression = fem.Expression(expr, target.function_space.element.interpolation_points())
+        points = target.function_space.element.interpolation_points()
+        self._expression = jit(target.function_space.mesh.comm, lambda: fem.Expression(expr, points))
 
     def __call__(self) -> None:
         self.target.interpolate(self._expression)
@@ -155,7 +193,7 @@ def measures(domain, cell_tags, facet_tags, quadrature_degree: int):
 
 
 def compile_form(form):
-    return fem.form(form)
+    return jit(_comm_of(form), lambda: fem.form(form))
 
 
 def assemble_global(compiled, comm: MPI.Comm) -> float:
@@ -248,7 +286,8 @@ class NewtonSolver:
         comm = w.function_space.mesh.comm
         if J is None:
             J = ufl.derivative(F, w, ufl.TrialFunction(w.function_space))
-        self._L, self._a, self._bcs, self._w = fem.form(F), fem.form(J), list(bcs), w
+        self._L, self._a = jit(comm, lambda: fem.form(F)), jit(comm, lambda: fem.form(J))
+        self._bcs, self._w = list(bcs), w
         self._b = fem_petsc.create_vector(self._L)
         self._A = fem_petsc.create_matrix(self._a)
         self._x = w.x.petsc_vec.copy()
@@ -315,6 +354,14 @@ class NewtonSolver:
     def refresh(self) -> None:
         """Rebuild the preconditioner at the next Jacobian evaluation (e.g. after a failure)."""
         self._refresh = True
+
+    @property
+    def convergence_reference(self) -> list[float]:
+        """The run's largest initial residual per block so far (part of a checkpoint)."""
+        return [float(v) for v in self._reference]
+
+    def restore_convergence_reference(self, values: Sequence[float]) -> None:
+        self._reference = np.asarray(values, dtype=float).copy()
 
     def block_norms(self, vec) -> np.ndarray:
         arr = vec.getArray(readonly=True)
@@ -470,10 +517,11 @@ def dof_coordinates(V_collapsed, gdim: int) -> tuple[np.ndarray, np.ndarray]:
 
 # ----------------------------------------------------------------------------- output
 class FieldWriter:
-    """ParaView-readable VTX (ADIOS2 ``.bp``) files, one per output function."""
+    """ParaView-readable VTX (ADIOS2 ``.bp``) files, one per output function, named
+    ``NAME{suffix}.bp``."""
 
-    def __init__(self, comm: MPI.Comm, directory: Path, functions: Sequence):
-        self._writers = [io.VTXWriter(comm, str(directory / f"{f.name}.bp"), [f], engine="BP4")
+    def __init__(self, comm: MPI.Comm, directory: Path, functions: Sequence, suffix: str = ""):
+        self._writers = [io.VTXWriter(comm, str(directory / f"{f.name}{suffix}.bp"), [f], engine="BP4")
                          for f in functions]
 
     def write(self, t: float) -> None:
@@ -483,3 +531,42 @@ class FieldWriter:
     def close(self) -> None:
         for writer in self._writers:
             writer.close()
+
+
+# ----------------------------------------------------------------------------- checkpoints
+# adios4dolfinx stores the mesh (its current node coordinates), the mesh tags and each function
+# with the global numbering of the writing mesh; reading them back redistributes over any number
+# of ranks. Functions must live on a mesh read from the same file.
+CELL_TAGS, FACET_TAGS = "cell_tags", "facet_tags"
+
+
+def write_checkpoint(path: Path, mesh, cell_tags, facet_tags, functions: Mapping[str, Any]) -> None:
+    """Write mesh, tags and ``functions`` (name -> Function on ``mesh``) to the BP4 file ``path``
+    (collective)."""
+    import adios4dolfinx
+
+    adios4dolfinx.write_mesh(path, mesh, engine="BP4")
+    adios4dolfinx.write_meshtags(path, mesh, cell_tags, engine="BP4", meshtag_name=CELL_TAGS)
+    adios4dolfinx.write_meshtags(path, mesh, facet_tags, engine="BP4", meshtag_name=FACET_TAGS)
+    for name, f in functions.items():
+        adios4dolfinx.write_function(path, f, engine="BP4", name=name)
+
+
+def read_checkpoint_mesh(path: Path, comm: MPI.Comm):
+    """(mesh, cell_tags, facet_tags) of a checkpoint, distributed over ``comm`` (collective)."""
+    import adios4dolfinx
+    from dolfinx.mesh import GhostMode
+
+    mesh = adios4dolfinx.read_mesh(path, comm, engine="BP4", ghost_mode=GhostMode.none)
+    connect_facets(mesh)
+    cell_tags = adios4dolfinx.read_meshtags(path, mesh, CELL_TAGS, engine="BP4")
+    facet_tags = adios4dolfinx.read_meshtags(path, mesh, FACET_TAGS, engine="BP4")
+    return mesh, cell_tags, facet_tags
+
+
+def read_checkpoint_function(path: Path, f, name: str) -> None:
+    """Fill ``f`` (on a mesh read by :func:`read_checkpoint_mesh`) with function ``name``."""
+    import adios4dolfinx
+
+    adios4dolfinx.read_function(path, f, engine="BP4", name=name)
+    f.x.scatter_forward()

@@ -5,7 +5,11 @@ Layout: ``scenario.toml`` (as run), ``run.json`` (status, versions, statistics),
 (VTX, readable by ParaView) and ``probes.png``.
 
 ``run.json`` is written first with ``status = "running"`` and rewritten atomically at the end
-with ``completed`` or ``failed``; a killed run therefore never reads as a complete one.
+with ``completed``, ``failed`` or ``interrupted``; a killed run therefore never reads as a
+complete one. ``checkpoints/`` (see :mod:`poroframe.checkpoint`) holds the states a run can be
+resumed from; a resumed run continues the histories from its checkpoint, appends to ``run.log``,
+adds an entry to ``run.json``'s ``segments`` and writes its fields to ``fields/NAME.partK.bp``
+(K = 2, 3, … the segment), each part superseding the earlier ones from its first time on.
 """
 
 from __future__ import annotations
@@ -53,22 +57,35 @@ def check_out_dir(path: Path, comm: MPI.Comm = MPI.COMM_WORLD) -> None:
 class ResultsDirectory:
     """Files of one run; every write happens on rank 0 only."""
 
-    def __init__(self, path: Path, comm: MPI.Comm, info: Mapping[str, Any], scenario_text: str):
+    def __init__(self, path: Path, comm: MPI.Comm, info: Mapping[str, Any], scenario_text: str,
+                 resume: Mapping[str, Any] | None = None, previous: Mapping[str, Any] | None = None):
+        """A new results directory (an existing one is replaced), or with ``resume`` (the new
+        segment's description) and ``previous`` (its run.json) the existing one, continued."""
         self.path, self.comm = Path(path), comm
         self.root = comm.rank == 0
-        self.info = dict(info)
         self._csv = self._writer = None
         self._logs: dict[str, tuple] = {}
-        check_out_dir(self.path, comm)
+        segment = dict(started=_now(), host=socket.gethostname(), pid=os.getpid(), ranks=comm.size)
         error = None
-        self.info.update(status="running", started=_now(), pid=os.getpid(),
-                         host=socket.gethostname(), ranks=comm.size)
+        if resume is None:
+            check_out_dir(self.path, comm)
+            self.info = dict(info, status="running", started=segment["started"], pid=os.getpid(),
+                             host=segment["host"], ranks=comm.size, segments=[dict(segment, from_step=0)])
+        else:
+            self.info = dict(previous)
+            self.info.update(info, status="running", pid=os.getpid(), host=segment["host"], ranks=comm.size)
+            self.info.setdefault("segments", []).append(dict(segment, **resume))
+            for key in ("message", "finished"):
+                self.info.pop(key, None)
         if self.root:
             try:
-                if self.path.exists():
-                    shutil.rmtree(self.path)
-                (self.path / "fields").mkdir(parents=True)
-                (self.path / "scenario.toml").write_text(scenario_text, encoding="utf-8")
+                if resume is None:
+                    if self.path.exists():
+                        shutil.rmtree(self.path)
+                    (self.path / "fields").mkdir(parents=True)
+                    (self.path / "scenario.toml").write_text(scenario_text, encoding="utf-8")
+                elif (self.path / "scenario.toml").read_text(encoding="utf-8") != scenario_text:
+                    atomic_write(self.path / "scenario.toml", scenario_text)   # --set on resume
                 self.write_info()
             except OSError as e:
                 error = f"cannot write the results directory {self.path}: {e}"
@@ -84,25 +101,34 @@ class ResultsDirectory:
         if self.root:
             atomic_write(self.path / RUN_JSON, json.dumps(self.info, indent=2, default=str) + "\n")
 
-    def open_probes(self, names: Sequence[str]) -> None:
+    def open_probes(self, names: Sequence[str], restore: Path | None = None) -> None:
+        """probes.csv, new; or ``restore``'s copy (a checkpoint's history), continued."""
         if self.root:
-            self._csv = open(self.path / "probes.csv", "w", newline="", encoding="utf-8")
+            self._csv = self._open("probes.csv", ["time", *names], restore)
             self._writer = csv.writer(self._csv)
-            self._writer.writerow(["time", *names])
-            self._csv.flush()
+
+    def _open(self, name: str, header: Sequence[str], restore: Path | None):
+        path = self.path / name
+        if restore is not None:
+            shutil.copyfile(restore, path.with_name(f".{name}.restore"))
+            os.replace(path.with_name(f".{name}.restore"), path)
+            return open(path, "a", newline="", encoding="utf-8")
+        f = open(path, "w", newline="", encoding="utf-8")
+        csv.writer(f).writerow(header)
+        f.flush()
+        return f
 
     def probe_row(self, t: float, values: Sequence[float]) -> None:
         if self.root:
             self._writer.writerow([repr(float(t)), *("" if v is None else repr(float(v)) for v in values)])
             self._csv.flush()
 
-    def open_log(self, name: str, header: Sequence[str]) -> None:
-        """A CSV file NAME.csv with one row per call of :meth:`log_row` (e.g. the steps)."""
+    def open_log(self, name: str, header: Sequence[str], restore: Path | None = None) -> None:
+        """A CSV file NAME.csv with one row per call of :meth:`log_row` (e.g. the steps); with
+        ``restore``, that copy continued."""
         if self.root:
-            f = open(self.path / f"{name}.csv", "w", newline="", encoding="utf-8")
+            f = self._open(f"{name}.csv", header, restore)
             self._logs[name] = (f, csv.writer(f))
-            self._logs[name][1].writerow(header)
-            f.flush()
 
     def log_row(self, name: str, values: Sequence) -> None:
         if self.root:
@@ -121,6 +147,15 @@ class ResultsDirectory:
                 f.close()
             self._logs.clear()
             self.write_info()
+
+
+def read_info(path: Path) -> dict:
+    """run.json of the results directory ``path`` (ScenarioError if there is none)."""
+    try:
+        return json.loads((Path(path) / RUN_JSON).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise ScenarioError(str(Path(path) / RUN_JSON), "", f"not a readable poroframe results "
+                            f"directory: {e}") from None
 
 
 def read_csv(csv_path: Path):

@@ -126,7 +126,8 @@ class Problem:
             expr = var.update(self.state.restricted(var.requires, f"internal variable {var.name!r}"))
             self._updates.append((fem.Interpolator(scratch, expr), scratch, f))
 
-        self._sub_dofs = [np.asarray(fem.collapse(fem.subspace(self.W, n, i))[1]) for i in range(n)]
+        self._collapsed = [fem.collapse(fem.subspace(self.W, n, i)) for i in range(n)]
+        self._sub_dofs = [np.asarray(dofs) for _, dofs in self._collapsed]
         self._mover = None
         if model.scenario.geometry.motion == "updated":
             i = next(i for i, f in enumerate(model.fields) if f.moves_mesh)
@@ -184,8 +185,7 @@ class Problem:
 
     def field_function(self, name: str):
         """(collapsed space, dof map) of a field of the mixed space."""
-        i = self.model.field_index(name)
-        return fem.collapse(fem.subspace(self.W, len(self.model.fields), i))
+        return self._collapsed[self.model.field_index(name)]
 
     # ------------------------------------------------------------------ stepping
     def set_time(self, t: float, dt: float) -> None:
@@ -252,6 +252,46 @@ class Problem:
         self._w_older = self.w_prev.x.array.copy()
         self._dt_prev = float(self.dt.value)
         self.w_prev.x.array[:] = self.w.x.array
+
+    # ------------------------------------------------------------------ checkpoints
+    OLDER = "@older"
+
+    def snapshot(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The state between two steps: (functions by name, JSON-able scalars).
+
+        Functions: each field at the last accepted step, the same at the step before
+        (``NAME@older``, for the extrapolation), the internal variables. With the mesh (moved,
+        if the geometry is updated) they define the continuation exactly.
+        """
+        functions: dict[str, Any] = {}
+        for f, (V, dofs) in zip(self.model.fields, self._collapsed):
+            for suffix, values in (("", self.w_prev.x.array), (self.OLDER, self._w_older)):
+                if values is not None:
+                    g = fem.function(V, f.name + suffix)
+                    g.x.array[:] = values[dofs]
+                    functions[f.name + suffix] = g
+        for _, var, g in self.internal:
+            functions[var.name] = g
+        scalars = {"dt_prev": self._dt_prev, "error_scale": [float(v) for v in self._scale],
+                   "convergence_reference": self.solver.convergence_reference,
+                   "older": self._w_older is not None}
+        return functions, scalars
+
+    def load(self, read, scalars: dict[str, Any]) -> None:
+        """Set the state from a snapshot; ``read(function, name)`` fills one function."""
+        arrays = [self.w_prev.x.array] + ([np.zeros_like(self.w_prev.x.array)] if scalars["older"] else [])
+        for f, (V, dofs) in zip(self.model.fields, self._collapsed):
+            g = fem.function(V)
+            for suffix, target in zip(("", self.OLDER), arrays):
+                read(g, f.name + suffix)
+                target[dofs] = g.x.array
+        for _, var, g in self.internal:
+            read(g, var.name)
+        self.w.x.array[:] = self.w_prev.x.array
+        self._w_older = arrays[1] if scalars["older"] else None
+        self._dt_prev = scalars["dt_prev"]
+        self._scale = np.asarray(scalars["error_scale"], dtype=float)
+        self.solver.restore_convergence_reference(scalars["convergence_reference"])
 
     def _non_finite_fields(self) -> list[str]:
         a = self.w.x.array

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import logging
+import os
 import resource
+import signal
+import socket
+import threading
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,11 +16,11 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
-from poroframe import fem, solvers
+from poroframe import checkpoint, fem, solvers
 from poroframe.environment import versions
-from poroframe.errors import PoroframeError, SolveError
+from poroframe.errors import PoroframeError, RunStopped, ScenarioError, SolveError
 from poroframe.model import DOMAIN, Model, prepare
-from poroframe.output import ResultsDirectory, check_out_dir, plot_probes
+from poroframe.output import ResultsDirectory, plot_probes, read_info
 from poroframe.plugin import Registry
 from poroframe.problem import Problem
 from poroframe.scenario import Scenario, dumps
@@ -136,11 +140,17 @@ class Relative:
             out.append(None if self._ref[i] is None else 100.0 * (v / self._ref[i]))
         return out
 
+    def state(self) -> list[float | None]:
+        return list(self._ref)
+
+    def restore(self, refs) -> None:
+        self._ref = list(refs)
+
 
 class FieldOutput:
     """Copies/interpolates the requested fields into output functions and writes VTX files."""
 
-    def __init__(self, problem: Problem, model: Model, directory: Path):
+    def __init__(self, problem: Problem, model: Model, directory: Path, suffix: str = ""):
         names = model.scenario.output_fields
         if names is None:
             names = [f.name for f in model.fields]
@@ -159,7 +169,7 @@ class FieldOutput:
                 self._interpolators.append(fem.Interpolator(f, expr))
             functions.append(f)
         self._problem = problem
-        self._writer = fem.FieldWriter(problem.comm, directory, functions) if functions else None
+        self._writer = fem.FieldWriter(problem.comm, directory, functions, suffix) if functions else None
 
     def write(self, t: float) -> None:
         if self._writer is None:
@@ -199,35 +209,90 @@ def default_out(scenario: Scenario) -> Path:
     return Path("results") / scenario.metadata["name"]
 
 
+class _StopSignals:
+    """SIGTERM and SIGUSR1 (what batch systems send before a wall-time kill) ask the run to
+    stop at the end of the current step, after a checkpoint."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGUSR1)
+
+    def __init__(self):
+        self.received: int | None = None
+        self._previous = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        self.received = signum
+
+    def __exit__(self, *exc):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def stop(self, comm) -> int:
+        """The signal any rank received (0: none); collective."""
+        return comm.allreduce(self.received or 0, op=MPI.MAX)
+
+
+def _statistics() -> dict:
+    return {"steps": 0, "rejected_steps": 0, "newton_iterations": 0, "linear_iterations": 0,
+            "factorisations": 0, "max_newton_per_step": 0, "checkpoints": 0,
+            "checkpoint_write_s": 0.0, "checkpoint_mb": 0.0, "wall_time_before_s": 0.0}
+
+
 def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: MPI.Comm = MPI.COMM_WORLD,
-        quiet: bool = False) -> dict:
+        quiet: bool = False, resume: checkpoint.Found | None = None,
+        previous: dict | None = None) -> dict:
     """Validate, build and run ``scenario``; write its results directory; return run.json's dict.
 
-    Raises ScenarioError/PluginError (bad input, nothing written) or SolveError (the results
-    directory then holds everything up to the failure, with status ``failed``).
+    With ``resume`` (a checkpoint of ``out``, whose run.json is ``previous``) the run continues
+    from that checkpoint instead of starting afresh (see :func:`resume_run`).
+
+    Raises ScenarioError/PluginError (bad input, nothing written), SolveError (the results
+    directory then holds everything up to the failure, with status ``failed``) or RunStopped
+    (a stop signal; status ``interrupted``, a checkpoint written if any is scheduled).
     """
     wall0 = _time.perf_counter()
     model = prepare(scenario, registry)
     out = Path(out) if out is not None else default_out(scenario)
-    check_out_dir(out, comm)
+    schedule = checkpoint.Schedule.from_table(scenario.checkpoint)
+    m = resume.manifest if resume is not None else None
+    if resume is not None:
+        checkpoint.check_compatible(resume, scenario, registry, model)
     info = {"scenario": scenario.metadata["name"], "source": scenario.source,
             "versions": versions(), "plugins": dict(registry.plugins)}
-    results = ResultsDirectory(out, comm, info, dumps(scenario.raw))
+    segment = None
+    if resume is not None:
+        segment = {"from_step": m["step"], "from_time": m["time"], "checkpoint": resume.path.name,
+                   "skipped_checkpoints": list(resume.skipped), "overrides": list(scenario.overridden),
+                   "fields_suffix": f".part{len(previous.get('segments', [])) + 1}"}
+    results = ResultsDirectory(out, comm, info, dumps(scenario.raw), resume=segment, previous=previous)
     handler = None
     if comm.rank == 0:
-        handler = logging.FileHandler(out / "run.log", encoding="utf-8")
+        handler = logging.FileHandler(out / "run.log", encoding="utf-8")   # appends on resume
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
         log.addHandler(handler)
         log.setLevel(logging.INFO)
-    stats = {"steps": 0, "rejected_steps": 0, "newton_iterations": 0, "linear_iterations": 0,
-             "factorisations": 0, "max_newton_per_step": 0}
+    stats = dict(_statistics(), **(m["statistics"] if m else {}))
+    this_segment = {"checkpoints": 0, "checkpoint_write_s": 0.0}
     stepper = None
     profile0: dict = {}
     problem = writer = None
     status, message = "failed", ""
+    signals = _StopSignals()
     try:
-        log.info("scenario %s on %d rank(s)", scenario.source, comm.size)
-        geometry = registry.geometries[scenario.geometry.kind].build(comm, scenario.geometry.parameters)
+        signals.__enter__()
+        if resume is None:
+            log.info("scenario %s on %d rank(s)", scenario.source, comm.size)
+            geometry = registry.geometries[scenario.geometry.kind].build(comm, scenario.geometry.parameters)
+        else:
+            log.info("resuming %s from %s (step %d, t = %.17g s) on %d rank(s)%s", scenario.source,
+                     resume.path, m["step"], m["time"], comm.size,
+                     "".join(f"; skipped {s}" for s in resume.skipped))
+            geometry = checkpoint.read_geometry(resume, comm)
         n_cells = comm.allreduce(geometry.mesh.topology.index_map(geometry.mesh.topology.dim).size_local)
         problem = Problem(model, geometry, petsc_options(scenario))
         n_dofs = problem.W.dofmap.index_map.size_global * problem.W.dofmap.index_map_bs
@@ -235,59 +300,113 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         log.info("mesh: %d cells; %d unknowns; fields %s", n_cells, n_dofs,
                  ", ".join(f.name for f in model.fields))
         probes = build_probes(problem, model)
-        writer = FieldOutput(problem, model, results.fields_dir)
-        results.open_probes([p.name for p in probes])
-
+        writer = FieldOutput(problem, model, results.fields_dir, segment["fields_suffix"] if segment else "")
         tm = scenario.time
-        start = tm["start"]
         stepper = TimeStepper(StepControl.from_time_table(tm), must_points(scenario))
         linear_predictor = tm["predictor"] == "linear"
         every = scenario.output["every"]
-        problem.set_time(start, tm["dt"])
         relative = Relative(model.scenario.probes)
-        results.probe_row(start, relative(start, [p.value(comm, start) for p in probes]))
-        results.open_log("steps", ["time", "dt", "newton", "krylov", "factorisations", "error",
-                                   "rejected", "wall_s"])
-        writer.write(start)
+        steps_header = ["time", "dt", "newton", "krylov", "factorisations", "error", "rejected", "wall_s"]
+        if resume is None:
+            start = tm["start"]
+            problem.set_time(start, tm["dt"])
+            results.open_probes([p.name for p in probes])
+            results.probe_row(start, relative(start, [p.value(comm, start) for p in probes]))
+            results.open_log("steps", steps_header)
+            writer.write(start)
+            loop_offset = 0.0
+        else:
+            checkpoint.load_problem(resume, problem)
+            stepper.restore(m["stepper"])
+            relative.restore(m["relative"])
+            problem.set_time(stepper.t, m["stepper"]["dt"])
+            results.open_probes([p.name for p in probes], resume.path / "probes.csv")
+            results.open_log("steps", steps_header, resume.path / "steps.csv")
+            loop_offset = m["loop_wall_s"]
+            stats["wall_time_before_s"] = m["wall_s"]
+        wall_before = stats["wall_time_before_s"]
+
+        def write_checkpoint(why: str) -> None:
+            manifest = {"scenario": scenario.metadata["name"], "fingerprint": checkpoint.fingerprint(scenario.raw),
+                        "plugins": checkpoint.used_plugins(scenario, registry), "layout": checkpoint.layout(model),
+                        "poroframe": info["versions"]["poroframe"], "time": stepper.t,
+                        "stepper": stepper.state(), "relative": relative.state(),
+                        "statistics": dict(stats, rejected_steps=stepper.rejected),
+                        "wall_s": wall_before + _time.perf_counter() - wall0,
+                        "loop_wall_s": loop_offset + _time.perf_counter() - loop0,
+                        "segment": len(results.info["segments"]), "reason": why}
+            try:
+                size, seconds = checkpoint.write(out, stepper.step, problem, geometry, manifest, schedule.keep)
+            except OSError as e:
+                log.warning("%s; the run goes on (the previous checkpoints are kept)", e)
+                return
+            problem.solver.refresh()      # a resumed run starts without a kept factorisation
+            schedule.start(stepper.step, stepper.t, _time.perf_counter())
+            for d in (stats, this_segment):
+                d["checkpoints"] += 1
+                d["checkpoint_write_s"] += seconds
+            stats["checkpoint_mb"] = round(size, 3)
+            log.info("checkpoint %s: step %d, t = %g s, %.2f MB in %.2f s (%s)",
+                     checkpoint.DIRECTORY, stepper.step, stepper.t, size, seconds, why)
+
         fem.start_profiling()
         profile0 = fem.profile()          # PETSc's log is per process: count this run only
         loop0 = _time.perf_counter()
-        while not stepper.done:
-            t, dt = stepper.propose()
-            step = stepper.step + 1
-            problem.set_time(t, dt)
-            problem.predict(dt, linear_predictor)
-            try:
-                result = problem.solve(step, t)
-            except SolveError as e:
-                if not stepper.reject():
-                    raise
-                log.warning("%s; retrying with dt = %g s", e, stepper.propose()[1])
-                problem.restore()
-                continue
-            error = problem.error_estimate() if tm["adaptive"] else None
-            count(stats, result)
-            if not stepper.accept(result.iterations, error):
-                log.info("t = %g s: error estimate %.3g > 2 x tolerance; redoing with dt = %g s",
-                         t, error, stepper.propose()[1])
-                problem.restore()
-                continue
-            problem.accept()
-            stats["steps"] = stepper.step
-            results.probe_row(t, relative(t, [p.value(comm, t) for p in probes]))
-            if (every and stepper.step % every == 0) or stepper.done:
-                writer.write(t)
-            results.log_row("steps", [t, dt, result.iterations, result.linear_iterations,
-                                      result.factorisations, "" if error is None else error,
-                                      stepper.rejected, _time.perf_counter() - loop0])
-            line = _progress(stepper, t, dt, result, loop0)
-            log.info(line)
-            if not quiet and comm.rank == 0:
-                print(line, flush=True)
+        schedule.start(stepper.step, stepper.t, loop0)
+        try:
+            while not stepper.done:
+                t, dt = stepper.propose()
+                step = stepper.step + 1
+                problem.set_time(t, dt)
+                problem.predict(dt, linear_predictor)
+                try:
+                    result = problem.solve(step, t)
+                except SolveError as e:
+                    if not stepper.reject():
+                        raise
+                    log.warning("%s; retrying with dt = %g s", e, stepper.propose()[1])
+                    problem.restore()
+                    continue
+                error = problem.error_estimate() if tm["adaptive"] else None
+                count(stats, result)
+                if not stepper.accept(result.iterations, error):
+                    log.info("t = %g s: error estimate %.3g > 2 x tolerance; redoing with dt = %g s",
+                             t, error, stepper.propose()[1])
+                    problem.restore()
+                    continue
+                problem.accept()
+                stats["steps"] = stepper.step
+                results.probe_row(t, relative(t, [p.value(comm, t) for p in probes]))
+                if (every and stepper.step % every == 0) or stepper.done:
+                    writer.write(t)
+                results.log_row("steps", [t, dt, result.iterations, result.linear_iterations,
+                                          result.factorisations, "" if error is None else error,
+                                          stepper.rejected, loop_offset + _time.perf_counter() - loop0])
+                line = _progress(stepper, t, dt, result, loop0)
+                log.info(line)
+                if not quiet and comm.rank == 0:
+                    print(line, flush=True)
+                stop = signals.stop(comm)
+                if stop and schedule.enabled and schedule.on_failure and not stepper.done:
+                    write_checkpoint(f"signal {signal.Signals(stop).name}")
+                if stop and not stepper.done:
+                    raise RunStopped(f"stopped by {signal.Signals(stop).name} after step {stepper.step} "
+                                     f"(t = {stepper.t:g} s); continue with: poroframe run --resume {out}")
+                if not stepper.done and schedule.enabled and \
+                        schedule.due(stepper.step, stepper.t, _time.perf_counter(), comm):
+                    write_checkpoint("schedule")
+        except SolveError:
+            if schedule.enabled and schedule.on_failure and stepper.step > schedule.last[0]:
+                write_checkpoint("failed solve: the last accepted step")
+            raise
         status = "completed"
     except SolveError as e:
         message = str(e)
         log.error(message)
+        raise
+    except RunStopped as e:
+        status, message = "interrupted", str(e)
+        log.warning(message)
         raise
     except KeyboardInterrupt:
         status, message = "interrupted", "interrupted by the user"
@@ -297,6 +416,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         log.exception("run failed")
         raise
     finally:
+        signals.__exit__()
         if writer is not None:
             writer.close()
         stats["wall_time_s"] = round(_time.perf_counter() - wall0, 3)
@@ -304,6 +424,10 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
             stats["rejected_steps"] = stepper.rejected
             stats["profile_s"] = {k: round(comm.allreduce(v - profile0.get(k, 0.0), op=MPI.MAX), 3)
                                   for k, v in fem.profile().items()}
+            stats["checkpoint_write_s"] = round(stats["checkpoint_write_s"], 3)
+            if this_segment["checkpoints"]:
+                stats["checkpoint_overhead_pct"] = round(
+                    100 * this_segment["checkpoint_write_s"] / stats["wall_time_s"], 2)
         stats["peak_memory_mb"] = round(comm.allreduce(
             resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, op=MPI.SUM), 1)
         results.finish(status, message, statistics=stats)
@@ -318,3 +442,56 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
             log.removeHandler(handler)
             handler.close()
     return results.info
+
+
+def _alive(info: dict) -> bool:
+    """Whether the run.json's process is still running on this host."""
+    if info.get("host") != socket.gethostname() or not info.get("pid"):
+        return False
+    try:
+        cmdline = Path(f"/proc/{int(info['pid'])}/cmdline").read_bytes()
+    except OSError:
+        return False
+    return b"poroframe" in cmdline and int(info["pid"]) != os.getpid()
+
+
+def resume_run(out: Path, registry: Registry, comm: MPI.Comm = MPI.COMM_WORLD, overrides=(),
+               scenario_file: Path | None = None, quiet: bool = False) -> dict:
+    """Continue the run of the results directory ``out`` from its newest good checkpoint, on
+    any number of ranks. ``overrides`` may change the [solver] and [checkpoint] tables only;
+    ``scenario_file``, if given, must be the scenario the run was started with. A completed
+    run is left as it is (its run.json is returned, status ``completed``)."""
+    from poroframe import scenario as sc
+
+    out = Path(out)
+    previous, error = None, None
+    if comm.rank == 0:
+        try:
+            previous = read_info(out)
+            if (out / "sweep.json").exists():
+                error = ScenarioError(str(out), "", "a sweep directory: resume one variant's directory")
+            elif previous.get("status") == "running" and _alive(previous):
+                error = ScenarioError(str(out / "run.json"), "status", f"the run is still going (pid "
+                                      f"{previous['pid']}); stop it before resuming")
+        except ScenarioError as e:
+            error = e
+    previous, error = comm.bcast((previous, error), root=0)
+    if error is not None:
+        raise error
+    if previous.get("status") == "completed":
+        return previous
+    for item in overrides:
+        if item.split(".", 1)[0].strip() not in checkpoint.RESUMABLE_TABLES:
+            raise ScenarioError(f"--set {item}", item.split("=", 1)[0].strip(), "on resume only keys of "
+                                f"[{'], ['.join(checkpoint.RESUMABLE_TABLES)}] may change")
+    scenario = sc.load(out / "scenario.toml", registry, list(overrides))
+    if scenario_file is not None:
+        given = sc.load(scenario_file, registry)
+        if checkpoint.fingerprint(given.raw) != checkpoint.fingerprint(scenario.raw):
+            raise ScenarioError(str(scenario_file), "", f"not the scenario the run in {out} was started "
+                                f"with ({out / 'scenario.toml'})")
+    found = checkpoint.find(out, comm)
+    if found is None:
+        raise ScenarioError(str(out), "", "no checkpoint to resume from (none was written: set a "
+                            "[checkpoint] schedule); run it again from the start")
+    return run(scenario, registry, out, comm, quiet, resume=found, previous=previous)

@@ -1,7 +1,7 @@
 """Scenario TOML: parsed once into frozen, typed objects, validated against the plugins' schemas.
 
 Top-level tables: ``metadata``, ``geometry``, ``discretisation``, ``phases``, ``boundary``,
-``curves``, ``time``, ``solver``, ``probes``, ``output``. Every key is checked (unknown keys
+``curves``, ``time``, ``solver``, ``probes``, ``output``, ``checkpoint``. Every key is checked (unknown keys
 get a did-you-mean); the values of plugin tables are checked against the parameters the
 plugins declare. Validation of what depends on the selected phases (boundary keys, probe
 quantities, state laws) is done by :func:`poroframe.model.prepare`, still before any mesh or
@@ -23,7 +23,7 @@ from poroframe.parameter import REQUIRED, Parameter, did_you_mean, unknown_key, 
 from poroframe.plugin import Registry
 
 TOP_LEVEL = ("metadata", "geometry", "discretisation", "phases", "boundary", "curves", "time",
-             "solver", "probes", "output", "sweep")
+             "solver", "probes", "output", "checkpoint", "sweep")
 
 METADATA = (
     Parameter("name", "-", REQUIRED, "short name of the scenario (default results directory)", str),
@@ -95,6 +95,18 @@ OUTPUT = (
     Parameter("plot", "-", True, "write a PNG of the probes at the end", bool),
 )
 OUTPUT_EXTRA = ("fields",)
+CHECKPOINT = (
+    Parameter("every_steps", "steps", 0, "write a checkpoint every N accepted steps (0: not by "
+              "step count)", int, 0, None),
+    Parameter("every_time", "s", 0.0, "write a checkpoint every T seconds of simulated time (0: "
+              "not by simulated time)", float, 0.0, None),
+    Parameter("every_wall", "s", 0.0, "write a checkpoint every T seconds of wall-clock time (0: "
+              "not by wall time; not reproducible: see docs/checkpoints.md)", float, 0.0, None),
+    Parameter("keep", "-", 2, "number of good checkpoints kept (older ones are removed)", int, 1, 1000),
+    Parameter("on_failure", "-", True, "write a checkpoint of the last accepted step when a solve "
+              "fails or the run is stopped by SIGTERM/SIGUSR1 (if any schedule is set)", bool),
+)
+
 PROBE = (
     Parameter("quantity", "-", REQUIRED, "field (u, u_x, p_l, ...), phase output, or curve.NAME "
               "(the value of a curve)", str),
@@ -171,6 +183,7 @@ class Scenario:
     probes: tuple[ProbeSpec, ...]
     output_fields: tuple[str, ...] | None
     output: Mapping[str, Any]
+    checkpoint: Mapping[str, Any] = MappingProxyType({p.name: p.default for p in CHECKPOINT})
 
     overridden: tuple[str, ...] = ()
 
@@ -419,10 +432,13 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     if fields is not None and (not isinstance(fields, list) or not all(isinstance(f, str) for f in fields)):
         raise ScenarioError(blame("output.fields"), "output.fields", "expected a list of names")
 
+    checkpoint = validate_table(CHECKPOINT, _table(raw, "checkpoint", blame), blame("checkpoint"),
+                                "checkpoint")
     return Scenario(source, MappingProxyType(raw), metadata, geometry, discretisation, tuple(phases),
                     tuple(boundary), MappingProxyType(curves), time, solver,
                     MappingProxyType(dict(petsc)), tuple(probes),
-                    tuple(fields) if fields is not None else None, output, tuple(overridden))
+                    tuple(fields) if fields is not None else None, output,
+                    MappingProxyType(checkpoint), tuple(overridden))
 
 
 def load(path: str | Path, registry: Registry, overrides: Sequence[str] = ()) -> Scenario:

@@ -26,6 +26,8 @@ def reference(registry: Registry) -> str:
                                                          "(without prefix), applied last."),
                                  ("[output]", sc.OUTPUT, "`fields`: list of fields/outputs to write "
                                                          "(default: every unknown)."),
+                                 ("[checkpoint]", sc.CHECKPOINT, "Checkpoints for `poroframe run --resume "
+                                                                 "DIR`: see docs/checkpoints.md."),
                                  ("[probes.NAME]", sc.PROBE, ""),
                                  ("[curves.NAME]", sc.CURVE, "`points`: list of [time s, value].")):
         out += [f"## {title}", "", *_rows(params), ""]

@@ -113,6 +113,15 @@ class TimeStepper:
         self.t, self.step = t_new, self.step + 1
         return True
 
+    def state(self) -> dict:
+        """What a checkpoint keeps between two steps (JSON-able, floats exact)."""
+        return {"t": self.t, "step": self.step, "rejected": self.rejected, "dt": self._dt}
+
+    def restore(self, state: dict) -> None:
+        self.t, self.step, self.rejected, self._dt = (float(state["t"]), int(state["step"]),
+                                                      int(state["rejected"]), float(state["dt"]))
+        self._pending = None
+
     def reject(self) -> bool:
         """The proposed step failed: cut Δt back; False when Δt is already at dt_min (or fixed)."""
         _, dt = self._pending

@@ -40,3 +40,53 @@ def run_cli(args, ranks: int = 1, timeout: float = 600, cwd=None) -> subprocess.
         cmd = ["mpirun", "-n", str(ranks), *cmd]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd or ROOT, env=env)
+
+
+def _processes_of(out: Path) -> list[int]:
+    """PIDs of the poroframe processes (every MPI rank) writing to results directory ``out``."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                argv = (d / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"poroframe.cli" in argv and str(out).encode() in argv:
+                pids.append(int(d.name))
+    return pids
+
+
+def run_and_signal(args, out: Path, after_rows: int, ranks: int = 1, sig=None, timeout: float = 300):
+    """Start ``poroframe ARGS`` (results in ``out``) and, once steps.csv has more than
+    ``after_rows`` steps, send ``sig`` (default SIGKILL) to every rank's process — a real kill,
+    as a batch system does. Returns (return code, stderr)."""
+    import signal
+    import time
+
+    sig = signal.SIGKILL if sig is None else sig
+    cmd = [sys.executable, "-m", "poroframe.cli", *map(str, args)]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    steps, t0 = Path(out) / "steps.csv", time.monotonic()
+    sent = False
+    while p.poll() is None and time.monotonic() - t0 < timeout:
+        if not sent and steps.exists() and sum(1 for _ in open(steps)) > after_rows + 1:
+            targets = _processes_of(Path(out))
+            if sig == signal.SIGKILL:
+                for pid in targets:
+                    os.kill(pid, sig)
+                os.killpg(p.pid, sig)
+            else:                       # a stop request goes to rank 0's process only
+                os.kill(min(targets), sig)
+            sent = True
+        time.sleep(0.005)
+    if p.poll() is None:
+        os.killpg(p.pid, 9)
+    _, err = p.communicate()
+    for _ in range(200):                # every rank gone before the caller resumes
+        if not _processes_of(Path(out)):
+            break
+        time.sleep(0.05)
+    return p.returncode, err
