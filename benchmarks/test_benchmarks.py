@@ -42,3 +42,13 @@ def test_scaling():
     measured = [r for r in rows if r["status"] == "completed"]
     assert len(measured) == 4
     assert all(r["step_s"] > 0 for r in measured)
+
+
+def test_checkpoint_cost():
+    """Checkpoint size, write and read times on the refined phalanx; overhead on the full
+    protocol of the generated one (about 15 minutes)."""
+    from benchmarks import checkpoint_cost
+
+    sizes, overhead = checkpoint_cost.main([])
+    assert all(r["seconds"] > 0 and r["mb"] > 0 for r in sizes)
+    assert overhead[1]["checkpoints"] == 17 and overhead[1]["write_pct"] < 5

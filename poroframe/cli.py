@@ -97,6 +97,11 @@ def cmd_run(args) -> int:
     info = run(scenarios[0][1], registry, out, quiet=args.quiet)
     if MPI.COMM_WORLD.rank == 0:
         print(f"poroframe: {info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {out}/")
+        plots = sorted(out.glob("*.png")) + sorted(out.glob("*/*.png"))
+        if plots:
+            print("plots: " + ", ".join(str(p) for p in plots))
+        if (out / "fields").is_dir() and any((out / "fields").iterdir()):
+            print(f"fields (ParaView, VTX): {out / 'fields'}/")
     return EXIT_OK
 
 

@@ -570,3 +570,37 @@ def read_checkpoint_function(path: Path, f, name: str) -> None:
 
     adios4dolfinx.read_function(path, f, engine="BP4", name=name)
     f.x.scatter_forward()
+
+
+# ----------------------------------------------------------------------------- point evaluation
+def bounding_box(domain) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) corners [m] of the (current) mesh, over all ranks."""
+    x = domain.geometry.x
+    comm = domain.comm
+    return (np.array(comm.allreduce(x.min(axis=0), op=MPI.MIN)),
+            np.array(comm.allreduce(x.max(axis=0), op=MPI.MAX)))
+
+
+def evaluate_points(f, points: np.ndarray) -> np.ndarray | None:
+    """Values of the scalar function ``f`` at ``points`` (N × 3) [m], NaN outside the mesh,
+    gathered on rank 0 (None on the other ranks). Collective; works on a moved mesh."""
+    from dolfinx import geometry
+
+    domain = f.function_space.mesh
+    tree = geometry.bb_tree(domain, domain.topology.dim)
+    colliding = geometry.compute_colliding_cells(
+        domain, geometry.compute_collisions_points(tree, points), points)
+    found = [(i, colliding.links(i)[0]) for i in range(len(points)) if len(colliding.links(i))]
+    values = np.full(len(points), np.nan)
+    if found:
+        index = np.array([i for i, _ in found])
+        cells = np.array([c for _, c in found], dtype=np.int32)
+        values[index] = f.eval(points[index], cells).reshape(len(index), -1)[:, 0]
+    gathered = domain.comm.gather(values, root=0)
+    if domain.comm.rank != 0:
+        return None
+    out = gathered[0]
+    for v in gathered[1:]:
+        fill = np.isnan(out) & ~np.isnan(v)
+        out[fill] = v[fill]
+    return out

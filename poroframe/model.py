@@ -226,12 +226,22 @@ def prepare(scenario: Scenario, registry: Registry) -> Model:
             raise ScenarioError(scenario.blame("output.fields"), "output.fields",
                                 f"unknown field {name!r}; available: {', '.join(whole)}" + did_you_mean(name, whole))
 
+    for name, spec in scenario.slices.items():
+        where = f"output.slices.{name}.quantity"
+        if spec["quantity"] not in whole:
+            raise ScenarioError(scenario.blame(where), where, f"unknown quantity {spec['quantity']!r}; "
+                                f"available: {', '.join(whole)}" + did_you_mean(spec["quantity"], whole))
+        if gdim < 3:
+            raise ScenarioError(scenario.blame(f"output.slices.{name}"), f"output.slices.{name}",
+                                "slices cut a 3D mesh; this one is 2D (plot its fields instead)")
+
     if scenario.geometry.motion == "updated" and not any(f.moves_mesh for f in fields.values()):
         raise ScenarioError(scenario.blame("geometry.motion"), "geometry.motion",
                             "'updated' needs a displacement field that moves the mesh; the selected "
                             "phases have none (select a solid)")
 
-    requested = {p.quantity for p in scenario.probes} | set(scenario.output_fields or ())
+    requested = {p.quantity for p in scenario.probes} | set(scenario.output_fields or ()) | \
+        {spec["quantity"] for spec in scenario.slices.values()}
     active = _active_internal(phases, laws, outputs, internals, requested)
     return Model(scenario, phases, tuple(fields.values()), laws, regions, gdim, tuple(dirichlet),
                  tuple(natural), MappingProxyType(initial), tuple(quantities), active)

@@ -125,13 +125,22 @@ class InternalVariable:
 
 @dataclass(frozen=True)
 class Output:
-    """A named quantity for probes and field output, built from the state."""
+    """A named quantity for probes and field output, built from the state.
+
+    ``rate``: the quantity is a rate over the step that uses the previous state (a storage term
+    of a balance); its probes are evaluated after the solve and before the state advances (same
+    mesh, same previous state as the residual), so that balances close to the Newton tolerance.
+    ``quadrature``: form metadata for the integrals of its probes (e.g. the vertex rule of a
+    lumped term), so that they integrate exactly as the residual does.
+    """
 
     name: str
     build: Callable[[Any], Any]
     unit: str
     description: str
     requires: tuple[str, ...] = ()
+    rate: bool = False
+    quadrature: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True)

@@ -183,6 +183,10 @@ class Problem:
                         return self.state.field(f.name)[i]
         return self.state.field(name)  # internal variable
 
+    def quadrature_of(self, name: str):
+        """Form metadata an output asks its integrals to use (None: the run's quadrature)."""
+        return next((o.quadrature for p in self.model.phases for o in p.outputs if o.name == name), None)
+
     def field_function(self, name: str):
         """(collapsed space, dof map) of a field of the mixed space."""
         return self._collapsed[self.model.field_index(name)]

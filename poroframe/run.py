@@ -77,6 +77,12 @@ class ExtremumProbe:
         return comm.allreduce(float(local), op=MPI.MIN if self.minimum else MPI.MAX)
 
 
+def rate_probes(probes: list, model: Model) -> set[int]:
+    """Indices of the probes of rate outputs (evaluated before the state advances)."""
+    rates = {o.name for phase in model.phases for o in phase.outputs if o.rate}
+    return {i for i, spec in enumerate(model.scenario.probes) if spec.quantity in rates}
+
+
 def build_probes(problem: Problem, model: Model) -> list:
     """Compiled probes of the scenario (see scenario.PROBE for the reductions)."""
     probes = []
@@ -107,7 +113,8 @@ def build_probes(problem: Problem, model: Model) -> list:
                                         fem.cell_dofs(target.function_space, cells), spec.reduce == "minimum"))
             continue
         measure = m.dx_region(spec.region) if volume else m.ds(spec.region)
-        numerator = fem.compile_form(expr * measure)
+        metadata = problem.quadrature_of(spec.quantity)
+        numerator = fem.compile_form(expr * (measure(metadata=metadata) if metadata else measure))
         denominator = None
         if spec.reduce == "average":
             denominator = fem.compile_form(fem.constant(m.mesh, 1.0) * measure)
@@ -185,6 +192,82 @@ class FieldOutput:
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
+
+
+class Slices:
+    """``[output.slices.NAME]``: a scalar quantity sampled on a grid in a plane at each snapshot
+    time; each sample is saved at once (``slices/NAME_tTIME.npz``, so a resumed run keeps the
+    earlier ones) and :meth:`plot` draws them all (``slices/NAME.png``)."""
+
+    AXES = "xyz"
+
+    def __init__(self, problem: Problem, model: Model, directory: Path):
+        self._problem, self._directory = problem, directory
+        self._items = []
+        for name, spec in model.scenario.slices.items():
+            expr = problem.quantity(spec["quantity"])
+            if ufl.shape(expr) != ():
+                raise PoroframeError(f"[output.slices.{name}]: quantity {spec['quantity']!r} is not a scalar")
+            target = fem.function(fem.dg_output_space(problem.measures.mesh), name)
+            self._items.append((name, spec, fem.Interpolator(target, expr)))
+        if self._items and problem.comm.rank == 0:
+            directory.mkdir(exist_ok=True)
+
+    def take(self, t: float) -> None:
+        for name, spec, interpolate in self._items:
+            interpolate()
+            lower, upper = fem.bounding_box(self._problem.measures.mesh)
+            normal = self.AXES.index(spec["normal"])
+            a, b = [i for i in range(3) if i != normal]
+            extent = upper - lower
+            n = spec["resolution"]
+            na, nb = ((n, max(2, round(n * extent[b] / extent[a]))) if extent[a] >= extent[b]
+                      else (max(2, round(n * extent[a] / extent[b])), n))
+            ga, gb = np.linspace(lower[a], upper[a], na), np.linspace(lower[b], upper[b], nb)
+            A, B = np.meshgrid(ga, gb)
+            points = np.zeros((A.size, 3))
+            points[:, a], points[:, b], points[:, normal] = A.ravel(), B.ravel(), spec["position"]
+            values = fem.evaluate_points(interpolate.target, points)
+            if values is not None:
+                np.savez(self._directory / f"{name}_t{t:012.3f}.npz", time=t, a=ga, b=gb,
+                         values=values.reshape(nb, na), axes=np.array([self.AXES[a], self.AXES[b]]),
+                         normal=spec["normal"], position=spec["position"], quantity=spec["quantity"])
+
+    def plot(self, title: str) -> list[Path]:
+        """One PNG per slice with a panel per snapshot (rank 0)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        written = []
+        for name, spec, _ in self._items:
+            samples = [np.load(p) for p in sorted(self._directory.glob(f"{name}_t*.npz"))]
+            if not samples:
+                continue
+            finite = np.concatenate([s["values"][np.isfinite(s["values"])] for s in samples])
+            vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+            cols = min(4, len(samples))
+            rows = (len(samples) + cols - 1) // cols
+            fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
+            for k, s in enumerate(samples):
+                ax = axes[k // cols][k % cols]
+                image = ax.pcolormesh(s["a"] * 1e3, s["b"] * 1e3, np.ma.masked_invalid(s["values"]),
+                                      vmin=vmin, vmax=vmax, shading="auto", cmap="viridis")
+                ax.set_title(f"t = {float(s['time']):g} s", fontsize=9)
+                ax.set_aspect("equal")
+                ax.set_xlabel(f"{s['axes'][0]} [mm]", fontsize=8)
+                ax.set_ylabel(f"{s['axes'][1]} [mm]", fontsize=8)
+            for k in range(len(samples), rows * cols):
+                axes[k // cols][k % cols].axis("off")
+            fig.colorbar(image, ax=axes, shrink=0.8, label=spec["quantity"])
+            fig.suptitle(f"{title}: {spec['quantity']} on the plane {spec['normal']} = "
+                         f"{spec['position'] * 1e3:g} mm")
+            path = self._directory / f"{name}.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+        return written
 
 
 def _progress(stepper: TimeStepper, t: float, dt: float, result, started: float) -> str:
@@ -270,17 +353,18 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
                    "skipped_checkpoints": list(resume.skipped), "overrides": list(scenario.overridden),
                    "fields_suffix": f".part{len(previous.get('segments', [])) + 1}"}
     results = ResultsDirectory(out, comm, info, dumps(scenario.raw), resume=segment, previous=previous)
-    handler = None
     if comm.rank == 0:
         handler = logging.FileHandler(out / "run.log", encoding="utf-8")   # appends on resume
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
-        log.addHandler(handler)
         log.setLevel(logging.INFO)
+    else:
+        handler = logging.NullHandler()   # logs from rank 0 only (no last-resort stderr per rank)
+    log.addHandler(handler)
     stats = dict(_statistics(), **(m["statistics"] if m else {}))
     this_segment = {"checkpoints": 0, "checkpoint_write_s": 0.0}
     stepper = None
     profile0: dict = {}
-    problem = writer = None
+    problem = writer = slices = None
     status, message = "failed", ""
     signals = _StopSignals()
     try:
@@ -292,7 +376,9 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
             log.info("resuming %s from %s (step %d, t = %.17g s) on %d rank(s)%s", scenario.source,
                      resume.path, m["step"], m["time"], comm.size,
                      "".join(f"; skipped {s}" for s in resume.skipped))
+            read0 = _time.perf_counter()
             geometry = checkpoint.read_geometry(resume, comm)
+            read_s = _time.perf_counter() - read0
         n_cells = comm.allreduce(geometry.mesh.topology.index_map(geometry.mesh.topology.dim).size_local)
         problem = Problem(model, geometry, petsc_options(scenario))
         n_dofs = problem.W.dofmap.index_map.size_global * problem.W.dofmap.index_map_bs
@@ -300,6 +386,9 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         log.info("mesh: %d cells; %d unknowns; fields %s", n_cells, n_dofs,
                  ", ".join(f.name for f in model.fields))
         probes = build_probes(problem, model)
+        rates = rate_probes(probes, model)
+        slices = Slices(problem, model, out / "slices")
+        snapshots = scenario.snapshots
         writer = FieldOutput(problem, model, results.fields_dir, segment["fields_suffix"] if segment else "")
         tm = scenario.time
         stepper = TimeStepper(StepControl.from_time_table(tm), must_points(scenario))
@@ -316,7 +405,9 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
             writer.write(start)
             loop_offset = 0.0
         else:
+            load0 = _time.perf_counter()
             checkpoint.load_problem(resume, problem)
+            stats["checkpoint_read_s"] = round(read_s + _time.perf_counter() - load0, 3)
             stepper.restore(m["stepper"])
             relative.restore(m["relative"])
             problem.set_time(stepper.t, m["stepper"]["dt"])
@@ -325,6 +416,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
             loop_offset = m["loop_wall_s"]
             stats["wall_time_before_s"] = m["wall_s"]
         wall_before = stats["wall_time_before_s"]
+        next_snapshot = sum(1 for s_ in snapshots if s_ <= stepper.t + 1e-9 * max(1.0, abs(stepper.t)))
 
         def write_checkpoint(why: str) -> None:
             manifest = {"scenario": scenario.metadata["name"], "fingerprint": checkpoint.fingerprint(scenario.raw),
@@ -374,11 +466,18 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
                              t, error, stepper.propose()[1])
                     problem.restore()
                     continue
+                before = {i: probes[i].value(comm, t) for i in rates}
                 problem.accept()
                 stats["steps"] = stepper.step
-                results.probe_row(t, relative(t, [p.value(comm, t) for p in probes]))
-                if (every and stepper.step % every == 0) or stepper.done:
+                results.probe_row(t, relative(t, [before[i] if i in before else p.value(comm, t)
+                                                  for i, p in enumerate(probes)]))
+                snapshot = False
+                while next_snapshot < len(snapshots) and t >= snapshots[next_snapshot] - 1e-9 * max(1.0, abs(t)):
+                    snapshot, next_snapshot = True, next_snapshot + 1
+                if (every and stepper.step % every == 0) or stepper.done or snapshot:
                     writer.write(t)
+                if snapshot:
+                    slices.take(t)
                 results.log_row("steps", [t, dt, result.iterations, result.linear_iterations,
                                           result.factorisations, "" if error is None else error,
                                           stepper.rejected, loop_offset + _time.perf_counter() - loop0])
@@ -434,13 +533,14 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         if comm.rank == 0 and scenario.output["plot"] and (out / "probes.csv").exists():
             try:
                 plot_probes(out / "probes.csv", out / "probes.png", scenario.metadata["name"])
+                if slices is not None:
+                    slices.plot(scenario.metadata["name"])
             except Exception as e:  # a plot failure must not hide the run's own status
                 log.warning("plot failed: %s", e)
         if problem is not None:
             problem.destroy()
-        if handler is not None:
-            log.removeHandler(handler)
-            handler.close()
+        log.removeHandler(handler)
+        handler.close()
     return results.info
 
 

@@ -94,7 +94,13 @@ OUTPUT = (
     Parameter("every", "steps", 1, "write fields every N steps (0: only the last)", int, 0, None),
     Parameter("plot", "-", True, "write a PNG of the probes at the end", bool),
 )
-OUTPUT_EXTRA = ("fields",)
+OUTPUT_EXTRA = ("fields", "snapshots", "slices")
+SLICE = (
+    Parameter("quantity", "-", REQUIRED, "scalar field or phase output drawn on the plane", str),
+    Parameter("normal", "-", "z", "axis normal to the plane", str, choices=("x", "y", "z")),
+    Parameter("position", "m", 0.0, "coordinate of the plane along its normal", float),
+    Parameter("resolution", "-", 240, "grid points along the longer side of the plane", int, 10, 4000),
+)
 CHECKPOINT = (
     Parameter("every_steps", "steps", 0, "write a checkpoint every N accepted steps (0: not by "
               "step count)", int, 0, None),
@@ -183,6 +189,8 @@ class Scenario:
     probes: tuple[ProbeSpec, ...]
     output_fields: tuple[str, ...] | None
     output: Mapping[str, Any]
+    snapshots: tuple[float, ...] = ()
+    slices: Mapping[str, Mapping[str, Any]] = MappingProxyType({})
     checkpoint: Mapping[str, Any] = MappingProxyType({p.name: p.default for p in CHECKPOINT})
 
     overridden: tuple[str, ...] = ()
@@ -432,12 +440,27 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     if fields is not None and (not isinstance(fields, list) or not all(isinstance(f, str) for f in fields)):
         raise ScenarioError(blame("output.fields"), "output.fields", "expected a list of names")
 
+    snapshots = output.get("snapshots", [])
+    if not isinstance(snapshots, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                   and time["start"] < v <= time["end"] for v in snapshots):
+        raise ScenarioError(blame("output.snapshots"), "output.snapshots",
+                            f"expected a list of times in ({time['start']:g}, {time['end']:g}] s")
+    slices = {}
+    for name, table in _table(output, "slices", blame, "output.slices").items():
+        where = f"output.slices.{name}"
+        if not isinstance(table, dict):
+            raise ScenarioError(blame(where), where, f"expected a table, got {table!r}")
+        slices[name] = MappingProxyType(validate_table(SLICE, table, blame(where), where))
+    if slices and not snapshots:
+        raise ScenarioError(blame("output.slices"), "output.slices", "slices are drawn at the snapshot "
+                            "times: set output.snapshots")
     checkpoint = validate_table(CHECKPOINT, _table(raw, "checkpoint", blame), blame("checkpoint"),
                                 "checkpoint")
     return Scenario(source, MappingProxyType(raw), metadata, geometry, discretisation, tuple(phases),
                     tuple(boundary), MappingProxyType(curves), time, solver,
                     MappingProxyType(dict(petsc)), tuple(probes),
                     tuple(fields) if fields is not None else None, output,
+                    tuple(sorted(float(v) for v in snapshots)), MappingProxyType(slices),
                     MappingProxyType(checkpoint), tuple(overridden))
 
 

@@ -25,7 +25,11 @@ def reference(registry: Registry) -> str:
                                  ("[solver]", sc.SOLVER, "`petsc`: table of raw PETSc options "
                                                          "(without prefix), applied last."),
                                  ("[output]", sc.OUTPUT, "`fields`: list of fields/outputs to write "
-                                                         "(default: every unknown)."),
+                                                         "(default: every unknown). `snapshots`: list of "
+                                                         "times [s] at which the fields are written too "
+                                                         "(and the slices drawn)."),
+                                 ("[output.slices.NAME]", sc.SLICE, "A PNG of a quantity on a plane at "
+                                                                    "every snapshot time, with the data (npz)."),
                                  ("[checkpoint]", sc.CHECKPOINT, "Checkpoints for `poroframe run --resume "
                                                                  "DIR`: see docs/checkpoints.md."),
                                  ("[probes.NAME]", sc.PROBE, ""),

@@ -134,9 +134,9 @@ class TimeStepper:
 
 def must_points(scenario) -> list[float]:
     """Times an adaptive run lands on: every curve point, the end of the stabilisation, the
-    reference times of relative probes."""
+    reference times of relative probes, the output snapshots."""
     points = [t for curve in scenario.curves.values() for t in curve.times]
     if scenario.time["stabilisation"] > 0:
         points.append(scenario.time["start"] + scenario.time["stabilisation"])
     points += [p.relative_to_time for p in scenario.probes if p.relative_to_time >= 0]
-    return points
+    return points + list(scenario.snapshots)

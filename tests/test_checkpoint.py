@@ -112,6 +112,24 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_good_one(tmp_path, unin
     assert_probes_equal(read_probes(uninterrupted[1]), read_probes(out), rtol=1e-10)
 
 
+def test_kills_landing_in_checkpoint_writes_never_lose_the_last_good_one(tmp_path):
+    """A checkpoint after every step (writing one takes about as long as a step here), killed
+    at several points: each time some checkpoint is good and the resumed run is exact."""
+    every = ["--set", "checkpoint.every_steps=1"]
+    reference = tmp_path / "reference"
+    assert run_cli(start(reference, *every)).returncode == 0
+    partial_seen = False
+    for after in (23, 31, 38, 52):
+        out = tmp_path / f"killed{after}"
+        rc, _ = run_and_signal(start(out, *every), out, after)
+        assert rc != 0
+        partial_seen |= any((out / "checkpoints").glob(".partial-*"))
+        r = resume(out)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert_probes_equal(read_probes(reference), read_probes(out), rtol=1e-10)
+    print("a kill landed inside a checkpoint write:", partial_seen)
+
+
 def test_no_good_checkpoint_is_refused_naming_each(tmp_path):
     out = killed(tmp_path)
     for step in ("30", "40"):
@@ -217,3 +235,57 @@ def test_jit_cache_with_concurrent_and_killed_compilations(tmp_path):
             so.unlink()
     p = subprocess.run(cmd(tmp_path / "c2"), cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
+
+
+# ----------------------------------------------------------------------------- units
+def test_schedule_is_due_by_steps_simulated_time_or_wall_time():
+    from mpi4py import MPI
+
+    from poroframe.checkpoint import Schedule
+
+    comm = MPI.COMM_SELF
+    assert not Schedule().enabled
+    s = Schedule(every_steps=10)
+    s.start(40, 20.0, 0.0)
+    assert not s.due(49, 24.5, 1e6, comm) and s.due(50, 25.0, 0.0, comm)
+    s = Schedule(every_time=5.0)
+    s.start(0, 10.0, 0.0)
+    assert not s.due(9, 14.5, 0.0, comm) and s.due(10, 15.0 - 1e-12, 0.0, comm)
+    s = Schedule(every_wall=60.0)
+    s.start(0, 0.0, 100.0)
+    assert not s.due(1000, 1e3, 159.0, comm) and s.due(1, 0.0, 160.0, comm)
+
+
+def test_fingerprint_ignores_only_how_a_run_is_solved_and_saved():
+    from poroframe.checkpoint import fingerprint
+
+    raw = {"metadata": {"name": "a"}, "time": {"dt": 1.0}, "solver": {"rtol": 1e-8}}
+    assert fingerprint(raw) == fingerprint(dict(raw, solver={"rtol": 1e-6}, checkpoint={"keep": 5}))
+    assert fingerprint(raw) != fingerprint(dict(raw, time={"dt": 0.5}))
+
+
+def test_a_checkpoint_is_good_only_if_every_file_matches(tmp_path):
+    import hashlib
+
+    from poroframe.checkpoint import FORMAT, problem_with
+
+    d = tmp_path / "step-00000001"
+    (d / "state.bp").mkdir(parents=True)
+    data = d / "state.bp" / "data.0"
+    data.write_bytes(b"0123456789")
+    assert "no checkpoint.json" in problem_with(d)
+    (d / "checkpoint.json").write_text("{")
+    assert "unreadable" in problem_with(d)
+    entry = [10, hashlib.sha256(b"0123456789").hexdigest()]
+    manifest = lambda **kw: json.dumps(dict({"format": FORMAT, "files": {"state.bp/data.0": entry}}, **kw))
+    (d / "checkpoint.json").write_text(manifest())
+    assert problem_with(d) is None
+    (d / "checkpoint.json").write_text(manifest(format=FORMAT + 1))
+    assert "format" in problem_with(d)
+    (d / "checkpoint.json").write_text(manifest())
+    data.write_bytes(b"01234")
+    assert "truncated" in problem_with(d)
+    data.write_bytes(b"0123456780")
+    assert "checksum" in problem_with(d)
+    data.unlink()
+    assert "missing" in problem_with(d)
