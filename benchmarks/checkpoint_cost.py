@@ -100,7 +100,15 @@ def table(size_rows, overhead_rows) -> str:
     lines += [f"| {r['case']} | {r['ranks']} | {r['dofs']} | {r['steps']} | {r['wall_s']:.1f} | "
               f"{r['checkpoints']} | {r['write_s']:.2f} | {r['factorisations']} | {r['overhead_pct']:+.2f} % | "
               f"{r['write_pct']:.2f} % |" for r in overhead_rows]
+    lines += ["", NOTE]
     return "\n".join(lines) + "\n"
+
+
+NOTE = ("Write: phalanx Set1 on the published refined mesh, a checkpoint after each of the first "
+        "steps (mesh, tags, u, p_l, p_b at two levels, porosity), 2 ranks. Read: the same checkpoint "
+        "resumed on 1 and on 2 ranks (mesh redistribution included). Overhead: the full protocol on "
+        "the generated mesh, 1 rank; a checkpoint also restarts the kept factorisation (the extra LU "
+        "column), which is most of its cost. Measured on this machine's 2 cores.")
 
 
 def main(argv=None):

@@ -154,6 +154,27 @@ class Relative:
         self._ref = list(refs)
 
 
+class Accumulate:
+    """Probes with ``accumulate = true`` report Σ Δt·value over the accepted steps [unit·s]
+    (the rectangle rule at t_{n+1}, as backward Euler); 0 at the start."""
+
+    def __init__(self, specs):
+        self._on = [s.accumulate for s in specs]
+        self._sum = [0.0] * len(specs)
+
+    def __call__(self, dt: float, values: list[float]) -> list[float]:
+        for i, on in enumerate(self._on):
+            if on:
+                self._sum[i] += dt * values[i]
+        return [self._sum[i] if on else v for i, (on, v) in enumerate(zip(self._on, values))]
+
+    def state(self) -> list[float]:
+        return list(self._sum)
+
+    def restore(self, sums) -> None:
+        self._sum = [float(v) for v in sums]
+
+
 class FieldOutput:
     """Copies/interpolates the requested fields into output functions and writes VTX files."""
 
@@ -395,12 +416,13 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         linear_predictor = tm["predictor"] == "linear"
         every = scenario.output["every"]
         relative = Relative(model.scenario.probes)
+        accumulate = Accumulate(model.scenario.probes)
         steps_header = ["time", "dt", "newton", "krylov", "factorisations", "error", "rejected", "wall_s"]
         if resume is None:
             start = tm["start"]
             problem.set_time(start, tm["dt"])
             results.open_probes([p.name for p in probes])
-            results.probe_row(start, relative(start, [p.value(comm, start) for p in probes]))
+            results.probe_row(start, relative(start, accumulate(0.0, [p.value(comm, start) for p in probes])))
             results.open_log("steps", steps_header)
             writer.write(start)
             loop_offset = 0.0
@@ -410,6 +432,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
             stats["checkpoint_read_s"] = round(read_s + _time.perf_counter() - load0, 3)
             stepper.restore(m["stepper"])
             relative.restore(m["relative"])
+            accumulate.restore(m["accumulated"])
             problem.set_time(stepper.t, m["stepper"]["dt"])
             results.open_probes([p.name for p in probes], resume.path / "probes.csv")
             results.open_log("steps", steps_header, resume.path / "steps.csv")
@@ -423,6 +446,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
                         "plugins": checkpoint.used_plugins(scenario, registry), "layout": checkpoint.layout(model),
                         "poroframe": info["versions"]["poroframe"], "time": stepper.t,
                         "stepper": stepper.state(), "relative": relative.state(),
+                        "accumulated": accumulate.state(),
                         "statistics": dict(stats, rejected_steps=stepper.rejected),
                         "wall_s": wall_before + _time.perf_counter() - wall0,
                         "loop_wall_s": loop_offset + _time.perf_counter() - loop0,
@@ -469,8 +493,8 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
                 before = {i: probes[i].value(comm, t) for i in rates}
                 problem.accept()
                 stats["steps"] = stepper.step
-                results.probe_row(t, relative(t, [before[i] if i in before else p.value(comm, t)
-                                                  for i, p in enumerate(probes)]))
+                results.probe_row(t, relative(t, accumulate(dt, [before[i] if i in before else p.value(comm, t)
+                                                                 for i, p in enumerate(probes)])))
                 snapshot = False
                 while next_snapshot < len(snapshots) and t >= snapshots[next_snapshot] - 1e-9 * max(1.0, abs(t)):
                     snapshot, next_snapshot = True, next_snapshot + 1

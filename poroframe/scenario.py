@@ -121,6 +121,8 @@ PROBE = (
               "scalar; normal_flux ∫ q·n or normal_average ∫ q·n / ∫ 1 of a vector over a boundary "
               "region; minimum or maximum over a volume region", str,
               choices=("average", "integral", "normal_flux", "normal_average", "minimum", "maximum")),
+    Parameter("accumulate", "-", False, "report the time integral Σ Δt·value from the start "
+              "[unit·s] (e.g. the hypoxic volume into a hypoxia dose)", bool),
     Parameter("relative_to_time", "s", -1.0, "if >= 0: report 100·value(t)/value(t_ref) [%], "
               "t_ref the first output time >= this; blank before it", float),
 )
@@ -169,6 +171,7 @@ class ProbeSpec:
     region: str
     reduce: str
     relative_to_time: float = -1.0     # < 0: absolute values
+    accumulate: bool = False           # report Σ Δt·value (a time integral)
 
 
 @dataclass(frozen=True)
@@ -432,7 +435,7 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
             raise ScenarioError(blame(where), where, f"expected a table, got {table!r}")
         values = validate_table(PROBE, table, blame(where), where)
         probes.append(ProbeSpec(name, values["quantity"], values["region"], values["reduce"],
-                                values["relative_to_time"]))
+                                values["relative_to_time"], values["accumulate"]))
 
     output = validate_table(OUTPUT, _table(raw, "output", blame), blame("output"), "output",
                             extra=OUTPUT_EXTRA)
@@ -442,16 +445,18 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
 
     snapshots = output.get("snapshots", [])
     if not isinstance(snapshots, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                   and time["start"] < v <= time["end"] for v in snapshots):
+                                                   and time["start"] < v for v in snapshots):
         raise ScenarioError(blame("output.snapshots"), "output.snapshots",
-                            f"expected a list of times in ({time['start']:g}, {time['end']:g}] s")
+                            f"expected a list of times after the start ({time['start']:g} s); times "
+                            "after the end are ignored (a shortened run keeps its scenario)")
+    snapshots = [v for v in snapshots if v <= time["end"]]
     slices = {}
     for name, table in _table(output, "slices", blame, "output.slices").items():
         where = f"output.slices.{name}"
         if not isinstance(table, dict):
             raise ScenarioError(blame(where), where, f"expected a table, got {table!r}")
         slices[name] = MappingProxyType(validate_table(SLICE, table, blame(where), where))
-    if slices and not snapshots:
+    if slices and not output.get("snapshots"):
         raise ScenarioError(blame("output.slices"), "output.slices", "slices are drawn at the snapshot "
                             "times: set output.snapshots")
     checkpoint = validate_table(CHECKPOINT, _table(raw, "checkpoint", blame), blame("checkpoint"),

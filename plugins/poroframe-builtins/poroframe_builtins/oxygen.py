@@ -46,7 +46,9 @@ Provides ``oxygen.mass_fraction`` (ω), ``oxygen.if_fraction`` (ε_l), ``oxygen.
 ``interstitium.porosity``, ``interstitium.cell_saturation``, ``vascular.porosity`` (from the
 vascular phase) and ``interstitial_fluid.darcy_flux`` (from the IF phase); a scenario without
 them fails at start-up naming them. Internal variable ``hypoxia_time`` [s]: per cell, the time
-spent with ω < ω_crit (created only when asked for; its integral is the hypoxia dose [m³ s]).
+spent with ω < ω_crit (created only when asked for: a map of where hypoxia lasted). The hypoxia
+dose [m³ s], the time integral of the hypoxic volume, is the probe ``hypoxic`` integrated over the
+tissue with ``accumulate = true``.
 Outputs: ``pO2`` [mmHg], ``hypoxic`` (1 where ω < ω_crit), and per unit volume [kg/(m³ s)] the
 balance terms ``o2_storage``, ``o2_advection``, ``o2_supply``, ``o2_consumption`` (integrated
 over the domain they close: storage + advection = supply − consumption + boundary inflow), and
