@@ -141,6 +141,23 @@ def cmd_experiment(args) -> int:
     return EXIT_OK
 
 
+def cmd_sensitivity(args) -> int:
+    from poroframe import sensitivity
+
+    summary = sensitivity.execute(Path(args.file), Path(args.out) if args.out else None, only=args.only,
+                                  analyse_only=args.analyse_only)
+    if args.only is not None:
+        print(f"poroframe sensitivity: sample {summary['sample']}: {summary['status']}")
+        return EXIT_OK
+    print(f"poroframe sensitivity: {summary['method']}, {summary['runs']} runs "
+          f"({len(summary['failed_or_missing'])} failed or missing, excluded), {summary['wall_s']:.0f} s")
+    for row in summary["indices"]:
+        print("  " + "  ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{v:10s}" for k, v in row.items()))
+    for row in summary["second_order"]:
+        print("  " + "  ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{v:10s}" for k, v in row.items()))
+    return EXIT_OK
+
+
 def cmd_schema(args) -> int:
     from poroframe.schema import reference
 
@@ -165,6 +182,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/experiment", help="output folder")
     p.add_argument("--simulations", nargs="*", metavar="RUN", help="results directories with an ldf_pct probe")
     p.set_defaults(func=cmd_experiment)
+    p = sub.add_parser("sensitivity", help="run and analyse a sensitivity study (study, Saltelli/Sobol, Morris)",
+                       description="Runs the samples of STUDY.toml that are not done yet (resumable), then "
+                                   "writes indices.csv, second_order.csv and plots (see docs/sensitivity.md).")
+    p.add_argument("file", help="study TOML file")
+    p.add_argument("--out", help="study directory (default results/<study.name>)")
+    p.add_argument("--only", type=int, metavar="I", help="run sample I only (one task of a job array)")
+    p.add_argument("--analyse-only", action="store_true", help="analyse the runs there are; run nothing")
+    p.set_defaults(func=cmd_sensitivity)
     for name, func, text in (("check", cmd_check, "validate a scenario without building anything"),
                              ("run", cmd_run, "run a scenario")):
         p = sub.add_parser(name, help=text, description=text)

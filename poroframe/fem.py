@@ -125,7 +125,11 @@ def cell_dofs(V, cells=None) -> np.ndarray:
 
 
 def collapse(V):
-    """(collapsed space, map from its dofs to the parent's)."""
+    """(collapsed space, map from its dofs to the parent's); a space that is not a subspace
+    (a one-field problem) is its own collapse."""
+    if not V.component():
+        imap = V.dofmap.index_map
+        return V, np.arange((imap.size_local + imap.num_ghosts) * V.dofmap.index_map_bs, dtype=np.int32)
     return V.collapse()
 
 

@@ -1,0 +1,107 @@
+"""The sensitivity results on the phalanx, next to the study's published indices.
+
+Reads the study directories written by ``poroframe sensitivity scenarios/studies/*.toml`` and a
+full-configuration run of the base point; writes ``benchmarks/results/sensitivity.{md,csv}``:
+
+1. the study's method (one-at-a-time and pairwise perturbations, regression-based indices)
+   beside the published first- and second-order values;
+2. Saltelli first, total and second-order Sobol indices with 95 % confidence intervals;
+3. the reduced configuration against the full one at the base point (the LDF curve).
+
+Run: ``bin/fenicsx python3 -m benchmarks.sensitivity_table`` after the studies (about 40 minutes
+on 2 cores for both: 61 + 97 runs of ~23 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PUBLISHED_S1 = {"E": 52.78, "alpha": 39.87, "K": 4.46, "L_l": 2.88, "L_b": 0.006}      # %
+PUBLISHED_S2 = {"E:alpha": 50.9, "alpha:K": 38.9}                                    # %, the top pairs
+
+
+def curve(run: Path, probe: str = "ldf_pct"):
+    from poroframe.output import read_csv
+
+    header, data = read_csv(run / "probes.csv")
+    return data[:, 0], data[:, header.index(probe)]
+
+
+def main(argv=None) -> str:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--study", default=str(ROOT / "results" / "phalanx_study_method"))
+    parser.add_argument("--saltelli", default=str(ROOT / "results" / "phalanx_saltelli"))
+    parser.add_argument("--full", default=str(ROOT / "results" / "base_full_300"),
+                        help="the base point on the full mesh, same window")
+    parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    args = parser.parse_args(argv)
+    lines, rows = [], []
+    study = json.loads((Path(args.study) / "summary.json").read_text())
+    s2 = {r["pair"]: r["S2"] for r in study["second_order"]}
+    lines += ["## The study's method (Lavigne et al. §2.7), reproduced", "",
+              f"{study['runs']} runs ({len(study['failed_or_missing'])} failed), {study['wall_s']:.0f} s wall on 2 cores; "
+              "quantity: Var = mean over 5-300 s of LDF/LDF_0.", "",
+              "| parameter | θ (first-order fit) | S_i first order [%] | published [%] | S_i second-order fit [%] |",
+              "|---|---|---|---|---|"]
+    for r in study["indices"]:
+        n = r["parameter"]
+        lines.append(f"| {n} | {r['theta']:.4g} | {100 * r['S1']:.2f} | {PUBLISHED_S1.get(n, float('nan')):.3g} | "
+                     f"{100 * r['S1_second_order_fit']:.2f} |")
+        rows.append({"method": "study", "parameter": n, "S1": r["S1"], "published_S1": PUBLISHED_S1.get(n, "")})
+    lines += ["", "| pair | S_ij [%] | published [%] |", "|---|---|---|"]
+    for pair, v in sorted(s2.items(), key=lambda kv: -kv[1]):
+        lines.append(f"| {pair} | {100 * v:.2f} | {PUBLISHED_S2.get(pair, '')} |")
+        rows.append({"method": "study", "parameter": pair, "S2": v, "published_S2": PUBLISHED_S2.get(pair, "")})
+    salt_dir = Path(args.saltelli)
+    if (salt_dir / "summary.json").exists():
+        salt = json.loads((salt_dir / "summary.json").read_text())
+        lines += ["", "## Saltelli / Sobol indices (SALib, 95 % bootstrap intervals)", "",
+                  f"{salt['runs']} runs ({len(salt['failed_or_missing'])} failed, {salt.get('excluded_blocks', 0)} "
+                  f"blocks excluded), {salt['wall_s']:.0f} s wall on 2 cores.", "",
+                  "| parameter | S1 | ST |", "|---|---|---|"]
+        for r in salt["indices"]:
+            lines.append(f"| {r['parameter']} | {r['S1']:.3f} ± {r['S1_conf']:.3f} | {r['ST']:.3f} ± {r['ST_conf']:.3f} |")
+            rows.append({"method": "saltelli", "parameter": r["parameter"], "S1": r["S1"], "S1_conf": r["S1_conf"],
+                         "ST": r["ST"], "ST_conf": r["ST_conf"]})
+        if salt["second_order"]:
+            lines += ["", "| pair | S2 |", "|---|---|"]
+            for r in sorted(salt["second_order"], key=lambda r: -r["S2"]):
+                lines.append(f"| {r['pair']} | {r['S2']:.3f} ± {r['S2_conf']:.3f} |")
+    full = Path(args.full)
+    if (full / "probes.csv").exists():
+        t1, y1 = curve(Path(args.study) / "runs" / "00000")
+        t2, y2 = curve(full)
+        keep = np.isfinite(y1) & (t1 >= 5)
+        y2i = np.interp(t1[keep], t2[np.isfinite(y2)], y2[np.isfinite(y2)])
+        rmse = float(np.sqrt(np.mean((y1[keep] - y2i) ** 2)))
+        lines += ["", "## Reduced against full configuration at the base point", "",
+                  "| configuration | unknowns | mean LDF 5-300 s [%] | lowest LDF, cycle 1 / 2 [%] | wall [s] |",
+                  "|---|---|---|---|---|"]
+        for label, run, t, y in (("reduced (half-resolution mesh)", Path(args.study) / "runs" / "00000", t1, y1),
+                                 ("full (generated mesh of the scenarios)", full, t2, y2)):
+            info = json.loads((run / "run.json").read_text())
+            c1 = np.nanmin(y[(t > 5) & (t < 172)])
+            c2 = np.nanmin(y[(t > 172) & (t <= 300)])
+            lines.append(f"| {label} | {info['dofs']} | {np.nanmean(y[t >= 5]):.1f} | {c1:.1f} / {c2:.1f} | "
+                         f"{info['statistics']['wall_time_s']:.0f} |")
+        lines += ["", f"RMSE between the two LDF curves over 5-300 s: {rmse:.2f} %-points."]
+    text = "# Sensitivity of the phalanx LDF response\n\n" + "\n".join(lines) + "\n"
+    out = Path(args.out)
+    (out / "sensitivity.md").write_text(text)
+    with open(out / "sensitivity.csv", "w", newline="") as f:
+        keys = sorted({k for r in rows for k in r})
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    print(text)
+    return text
+
+
+if __name__ == "__main__":
+    main()
