@@ -8,8 +8,8 @@ full-configuration run of the base point; writes ``benchmarks/results/sensitivit
 2. Saltelli first, total and second-order Sobol indices with 95 % confidence intervals;
 3. the reduced configuration against the full one at the base point (the LDF curve).
 
-Run: ``bin/fenicsx python3 -m benchmarks.sensitivity_table`` after the studies (about 40 minutes
-on 2 cores for both: 61 + 97 runs of ~23 s).
+Run: ``bin/fenicsx python3 -m benchmarks.sensitivity_table`` after the studies (61 + 57 runs of
+the reduced configuration, about 25 s each, 2 at a time).
 """
 
 from __future__ import annotations
