@@ -260,6 +260,9 @@ def quantity(study: Study, run_dir: Path, base_dir: Path | None) -> float:
     keep = (t >= q["start"]) & (t <= q["end"]) & np.isfinite(y)
     t, y = t[keep], y[keep]
     if q["reduce"] == "mean_ratio":
+        if status_of(base_dir) != "completed":
+            raise ScenarioError(str(base_dir), "", "the base run (sample 0) did not complete: the "
+                                "mean_ratio quantity needs its curve")
         hb, db = read_csv(base_dir / "probes.csv")
         yb = np.interp(t, db[:, 0], db[:, hb.index(q["probe"])])
         return float(np.mean(y / yb))
