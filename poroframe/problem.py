@@ -168,12 +168,15 @@ class Problem:
                 fem.Split("p", np.sort(np.concatenate(scal))))
 
     # ------------------------------------------------------------------ quantities
+    def output(self, name: str):
+        """The phase :class:`Output` named ``name`` (None for a field or internal variable)."""
+        return next((o for phase in self.model.phases for o in phase.outputs if o.name == name), None)
+
     def quantity(self, name: str):
         """UFL expression of a probe/output quantity at the current state."""
-        for phase in self.model.phases:
-            for out in phase.outputs:
-                if out.name == name:
-                    return out.build(self.state.restricted(out.requires, f"output {name!r}"))
+        out = self.output(name)
+        if out is not None:
+            return out.build(self.state.restricted(out.requires, f"output {name!r}"))
         for f in self.model.fields:
             if name == f.name:
                 return self.state.field(name)
@@ -182,10 +185,6 @@ class Problem:
                     if name == f"{f.name}_{c}":
                         return self.state.field(f.name)[i]
         return self.state.field(name)  # internal variable
-
-    def quadrature_of(self, name: str):
-        """Form metadata an output asks its integrals to use (None: the run's quadrature)."""
-        return next((o.quadrature for p in self.model.phases for o in p.outputs if o.name == name), None)
 
     def field_function(self, name: str):
         """(collapsed space, dof map) of a field of the mixed space."""

@@ -77,12 +77,6 @@ class ExtremumProbe:
         return comm.allreduce(float(local), op=MPI.MIN if self.minimum else MPI.MAX)
 
 
-def rate_probes(probes: list, model: Model) -> set[int]:
-    """Indices of the probes of rate outputs (evaluated before the state advances)."""
-    rates = {o.name for phase in model.phases for o in phase.outputs if o.rate}
-    return {i for i, spec in enumerate(model.scenario.probes) if spec.quantity in rates}
-
-
 def build_probes(problem: Problem, model: Model) -> list:
     """Compiled probes of the scenario (see scenario.PROBE for the reductions)."""
     probes = []
@@ -113,7 +107,8 @@ def build_probes(problem: Problem, model: Model) -> list:
                                         fem.cell_dofs(target.function_space, cells), spec.reduce == "minimum"))
             continue
         measure = m.dx_region(spec.region) if volume else m.ds(spec.region)
-        metadata = problem.quadrature_of(spec.quantity)
+        output = problem.output(spec.quantity)
+        metadata = output.quadrature if output is not None else None
         numerator = fem.compile_form(expr * (measure(metadata=metadata) if metadata else measure))
         denominator = None
         if spec.reduce == "average":
@@ -407,7 +402,8 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
         log.info("mesh: %d cells; %d unknowns; fields %s", n_cells, n_dofs,
                  ", ".join(f.name for f in model.fields))
         probes = build_probes(problem, model)
-        rates = rate_probes(probes, model)
+        rates = {i for i, spec in enumerate(model.scenario.probes)   # rate outputs: before accept
+                 if (o := problem.output(spec.quantity)) is not None and o.rate}
         slices = Slices(problem, model, out / "slices")
         snapshots = scenario.snapshots
         writer = FieldOutput(problem, model, results.fields_dir, segment["fields_suffix"] if segment else "")

@@ -245,27 +245,29 @@ def run_sample(study: Study, index: int, values: Sequence[float], out: Path, reg
     return status_of(run_dir) or "failed"
 
 
-def quantity(study: Study, run_dir: Path, base_dir: Path | None) -> float:
-    """The study's quantity of one completed run (NaN if it did not complete)."""
+def probe_curve(study: Study, run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(times, values) of the study's probe in a run's probes.csv."""
     from poroframe.output import read_csv
 
+    probe = study.quantities[study.quantity]["probe"]
+    header, data = read_csv(run_dir / "probes.csv")
+    if probe not in header:
+        raise ScenarioError(str(study.source), f"quantities.{study.quantity}.probe",
+                            f"no probe {probe!r} in the runs; probes: {', '.join(header[1:])}")
+    return data[:, 0], data[:, header.index(probe)]
+
+
+def quantity(study: Study, run_dir: Path, base_curve) -> float:
+    """The study's quantity of one completed run (NaN if it did not complete); ``base_curve``
+    is the base run's (times, values), used by ``mean_ratio``."""
     if status_of(run_dir) != "completed":
         return math.nan
     q = study.quantities[study.quantity]
-    header, data = read_csv(run_dir / "probes.csv")
-    if q["probe"] not in header:
-        raise ScenarioError(str(study.source), f"quantities.{study.quantity}.probe",
-                            f"no probe {q['probe']!r} in the runs; probes: {', '.join(header[1:])}")
-    t, y = data[:, 0], data[:, header.index(q["probe"])]
+    t, y = probe_curve(study, run_dir)
     keep = (t >= q["start"]) & (t <= q["end"]) & np.isfinite(y)
     t, y = t[keep], y[keep]
     if q["reduce"] == "mean_ratio":
-        if status_of(base_dir) != "completed":
-            raise ScenarioError(str(base_dir), "", "the base run (sample 0) did not complete: the "
-                                "mean_ratio quantity needs its curve")
-        hb, db = read_csv(base_dir / "probes.csv")
-        yb = np.interp(t, db[:, 0], db[:, hb.index(q["probe"])])
-        return float(np.mean(y / yb))
+        return float(np.mean(y / np.interp(t, *base_curve)))
     return float({"mean": np.mean, "min": np.min, "max": np.max, "final": lambda a: a[-1]}[q["reduce"]](y))
 
 
@@ -351,8 +353,14 @@ def _write_design(path: Path, study: Study, X, labels) -> None:
 
 
 def analyse(study: Study, out: Path, X, labels, base, wall: float) -> dict:
-    base_dir = out / "runs" / f"{0:05d}"
-    Y = np.array([quantity(study, out / "runs" / f"{i:05d}", base_dir) for i in range(len(X))])
+    base_dir, base_curve = out / "runs" / f"{0:05d}", None
+    if study.quantities[study.quantity]["reduce"] == "mean_ratio":
+        if status_of(base_dir) != "completed":
+            raise ScenarioError(str(base_dir), "", "the base run (sample 0) did not complete: the "
+                                "mean_ratio quantity needs its curve")
+        tb, yb = probe_curve(study, base_dir)               # read once, not once per sample
+        base_curve = (tb[np.isfinite(yb)], yb[np.isfinite(yb)])
+    Y = np.array([quantity(study, out / "runs" / f"{i:05d}", base_curve) for i in range(len(X))])
     statuses = [status_of(out / "runs" / f"{i:05d}") or "missing" for i in range(len(X))]
     with open(out / "runs.csv", "w", newline="") as f:
         w = csv.writer(f)

@@ -123,13 +123,16 @@ def build(parameters, laws) -> Phase:
             return s.law(CELLS) * s.law(POROSITY)
         return p["cell_fraction"]
 
+    def diffusivity(s):
+        return D0 * s.law(IF_FRACTION) ** delta                 # D_eff = D_0·ε_l^δ
+
     def parts(s):
         """(ε_l, D_eff, q_l, storage rate, source) of the current step, per unit volume / ρ_l."""
         omega, m = s.field("omega"), s.measures
         eps_l = s.law(IF_FRACTION)
         rate = eps_l * (omega - s.previous.field("omega")) / m.dt
         source = (s.law(SUPPLY) - s.law(CONSUMPTION)) / rho
-        return eps_l, D0 * eps_l ** delta, s.law(FLUX), rate, source
+        return eps_l, diffusivity(s), s.law(FLUX), rate, source
 
     def transport(s):
         omega, v, m = s.field("omega"), s.test("omega"), s.measures
@@ -182,8 +185,7 @@ def build(parameters, laws) -> Phase:
                    quadrature=lumped_probes),
             Output("o2_consumption", lambda s: s.law(CONSUMPTION), "kg/(m^3 s)", "M_l→c",
                    requires=(CONSUMPTION,), rate=True, quadrature=lumped_probes),
-            Output("o2_diffusive_flux", lambda s: -rho * s.law(IF_FRACTION) * D0 * s.law(IF_FRACTION) ** delta
-                   * ufl.grad(s.field("omega")), "kg/(m^2 s)", "−ρ_l ε_l D_eff ∇ω", requires=(IF_FRACTION,)),
+            Output("o2_diffusive_flux", lambda s: -rho * s.law(IF_FRACTION) * diffusivity(s) * ufl.grad(s.field("omega")), "kg/(m^2 s)", "−ρ_l ε_l D_eff ∇ω", requires=(IF_FRACTION,)),
         ),
         parameters=parameters,
     )
