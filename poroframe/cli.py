@@ -158,6 +158,29 @@ def cmd_sensitivity(args) -> int:
     return EXIT_OK
 
 
+def cmd_calibrate(args) -> int:
+    from poroframe import calibration
+
+    out = Path(args.out) if args.out else None
+    summary = calibration.execute(Path(args.file), out)
+    print(f"poroframe calibrate: {summary['optimiser']}, {summary['evaluations']} evaluations "
+          f"({summary['failed_evaluations']} failed), {summary['wall_s']:.0f} s; objective RMS "
+          f"{summary['objective_rms_pct_points']:.2f} %-points")
+    for p in summary["parameters"]:
+        if p["fitted"]:
+            ci = f"95 % [{p['ci95_low']:.4g}, {p['ci95_high']:.4g}]"
+            state = ("determined" if p["determined"] else "NOT determined") + (", at a bound" if p["at_bound"] else "")
+        else:
+            ci, state = "fixed", p["fixed_by"]
+        print(f"  {p['parameter']:8s} {p['value']:12.5g}  {ci:34s} {state}")
+    for m in summary["metrics"]:
+        print(f"  {m['model']:16s} RMSE {m['rmse_pct_points']:6.1f} %-points, {100 * m['fraction_in_iqr']:3.0f} % "
+              "of the time inside the IQR")
+    print(f"poroframe calibrate: results in {summary['out']}/ "
+          "(fit.json, parameters.csv, fit_metrics.csv, fit.png, fitted.toml)")
+    return EXIT_OK
+
+
 def cmd_schema(args) -> int:
     from poroframe.schema import reference
 
@@ -190,6 +213,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", type=int, metavar="I", help="run sample I only (one task of a job array)")
     p.add_argument("--analyse-only", action="store_true", help="analyse the runs there are; run nothing")
     p.set_defaults(func=cmd_sensitivity)
+    p = sub.add_parser("calibrate", help="fit scenario parameters to LDF recordings (least squares, "
+                       "multi-start, differential evolution)",
+                       description="Fits the parameters of CALIBRATION.toml to the median LDF curve of a "
+                                   "group of recordings; resumable; writes the fitted parameters with "
+                                   "uncertainty, identifiability, fit metrics, fit.png and fitted.toml "
+                                   "(see docs/calibration.md).")
+    p.add_argument("file", help="calibration TOML file")
+    p.add_argument("--out", help="calibration directory (default results/<calibration.name>)")
+    p.set_defaults(func=cmd_calibrate)
     for name, func, text in (("check", cmd_check, "validate a scenario without building anything"),
                              ("run", cmd_run, "run a scenario")):
         p = sub.add_parser(name, help=text, description=text)

@@ -32,8 +32,6 @@ import csv
 import itertools
 import json
 import math
-import shutil
-import subprocess
 import sys
 import time as _time
 from concurrent.futures import ThreadPoolExecutor
@@ -44,7 +42,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from poroframe import scenario as sc
-from poroframe.errors import PoroframeError, ScenarioError
+from poroframe.batch import run_point, status_of
+from poroframe.errors import ScenarioError
 from poroframe.output import atomic_write
 from poroframe.parameter import REQUIRED, Parameter, validate_table
 
@@ -127,26 +126,29 @@ def load(path: Path) -> Study:
                  tuple(parameters), quantities, quantity)
 
 
+def scenario_value(scenario, key: str) -> float | None:
+    """The numeric value of a dotted key in a loaded scenario (a phase parameter left at its
+    default: the parsed phase's), or None."""
+    node: Any = scenario.raw
+    for k in key.split("."):
+        node = node.get(k) if isinstance(node, dict) else None
+    if node is None:
+        parts = key.split(".")
+        spec = next((s for s in scenario.phases if parts[:2] == ["phases", s.name]), None)
+        node = spec.parameters.get(parts[2]) if spec is not None and len(parts) == 3 else None
+    return float(node) if isinstance(node, (int, float)) and not isinstance(node, bool) else None
+
+
 def base_values(study: Study, registry) -> list[float]:
     """Each parameter's base value: given, else the scenario's (validated through a load)."""
     scenario = sc.load(study.scenario, registry, list(study.sets))
     out = []
     for p in study.parameters:
-        if not math.isnan(p["base"]):
-            out.append(p["base"])
-            continue
-        node: Any = scenario.raw
-        for k in p["key"].split("."):
-            node = node.get(k) if isinstance(node, dict) else None
-        if node is None:
-            # a phase parameter left at its default: ask the parsed phase
-            parts = p["key"].split(".")
-            spec = next((s for s in scenario.phases if parts[:2] == ["phases", s.name]), None)
-            node = spec.parameters.get(parts[2]) if spec is not None and len(parts) == 3 else None
-        if not isinstance(node, (int, float)):
+        value = p["base"] if not math.isnan(p["base"]) else scenario_value(scenario, p["key"])
+        if value is None:
             raise ScenarioError(str(study.source), f"parameters.{p['name']}.base",
                                 f"{p['key']} has no numeric value in the scenario; give base")
-        out.append(float(node))
+        out.append(value)
     return out
 
 
@@ -205,44 +207,11 @@ def _sets(study: Study, values: Sequence[float]) -> list[str]:
     return list(study.sets) + [f"{p['key']}={float(v)!r}" for p, v in zip(study.parameters, values)]
 
 
-def status_of(run_dir: Path) -> str | None:
-    try:
-        return json.loads((run_dir / "run.json").read_text())["status"]
-    except (OSError, ValueError, KeyError):
-        return None
-
-
 def run_sample(study: Study, index: int, values: Sequence[float], out: Path, registry=None) -> str:
     """Run sample ``index`` into ``out/runs/NNNNN`` unless it already ended; its final status."""
-    run_dir = out / "runs" / f"{index:05d}"
-    status = status_of(run_dir)
-    if status in ("completed", "failed"):
-        return status
-    if run_dir.exists():
-        shutil.rmtree(run_dir)          # killed half-way: start it again
-    t = study.table
-    if t["jobs"] == 0 and registry is not None:
-        from poroframe.run import run
-
-        try:
-            run(sc.load(study.scenario, registry, _sets(study, values)), registry, run_dir, quiet=True)
-        except PoroframeError as e:     # bad values for this sample, or a failed solve: recorded
-            if status_of(run_dir) is None:
-                run_dir.mkdir(parents=True, exist_ok=True)
-                (run_dir / "run.json").write_text(json.dumps({"status": "failed", "message": str(e)}))
-    else:
-        cmd = [sys.executable, "-m", "poroframe.cli", "run", str(study.scenario), "--out", str(run_dir), "--quiet"]
-        for s in _sets(study, values):
-            cmd += ["--set", s]
-        if t["ranks"] > 1:
-            cmd = ["mpirun", "-n", str(t["ranks"]), *cmd]
-        with open(out / "runs" / f"{index:05d}.log", "w") as log:
-            code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
-        if code != 0 and status_of(run_dir) is None:      # refused before it started (exit 2)
-            run_dir.mkdir(parents=True, exist_ok=True)
-            message = (out / "runs" / f"{index:05d}.log").read_text()[-2000:]
-            (run_dir / "run.json").write_text(json.dumps({"status": "failed", "message": message}))
-    return status_of(run_dir) or "failed"
+    return run_point(study.scenario, _sets(study, values), out / "runs" / f"{index:05d}",
+                     in_process=study.table["jobs"] == 0 and registry is not None,
+                     ranks=study.table["ranks"], registry=registry)
 
 
 def probe_curve(study: Study, run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
