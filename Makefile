@@ -12,7 +12,7 @@ run:            ## the main job (SCENARIO=...)
 	$(FENICSX) poroframe run $(SCENARIO) $(if $(OUT),--out $(OUT))
 
 test:           ## unit, verification and 2-rank MPI tests
-	$(FENICSX) python3 -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
+	$(FENICSX) python3 -m pytest -q -p no:cacheprovider --durations=15 $(PYTEST_ARGS)
 
 bench:          ## benchmarks (long): CSV + PNG under benchmarks/results/
 	$(FENICSX) python3 -m pytest -q -p no:cacheprovider -m benchmark -o addopts="" benchmarks $(PYTEST_ARGS)

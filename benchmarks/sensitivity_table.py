@@ -61,18 +61,36 @@ def main(argv=None) -> str:
     salt_dir = Path(args.saltelli)
     if (salt_dir / "summary.json").exists():
         salt = json.loads((salt_dir / "summary.json").read_text())
-        lines += ["", "## Saltelli / Sobol indices (SALib, 95 % bootstrap intervals)", "",
-                  f"{salt['runs']} runs ({len(salt['failed_or_missing'])} failed, {salt.get('excluded_blocks', 0)} "
-                  f"blocks excluded), {salt['wall_s']:.0f} s wall on 2 cores.", "",
-                  "| parameter | S1 | ST |", "|---|---|---|"]
+        D = len(salt["indices"])
+        done = salt["runs"] - len(salt["failed_or_missing"])
+        blocks = (salt["runs"] - 1) // (D + 2) - salt.get("excluded_blocks", 0)
+        lines += ["", "## Variance-based indices: Saltelli / Sobol (SALib) and a polynomial-chaos surrogate", "",
+                  f"Design: {salt['runs']} runs (N = {(salt['runs'] - 1) // (D + 2)} base samples, first and total "
+                  f"indices); {done} completed, the first {blocks} complete blocks analysed (a stopped study "
+                  f"resumes: `poroframe sensitivity scenarios/studies/phalanx_saltelli.toml`). Saltelli estimator "
+                  "with 95 % bootstrap intervals; PCE: Legendre chaos fitted by least squares to the same "
+                  "completed runs, indices from its coefficients, 95 % intervals from 500 bootstrap refits."]
+        pce = salt.get("surrogate")
+        if pce and "degree" in pce:
+            lines.append(f"PCE: total degree {pce['degree']} ({pce['terms']} terms, chosen by leave-one-out error), "
+                         f"{pce['runs']} runs, leave-one-out R² = {pce['loo_r2']:.3f} "
+                         f"(RMS error {pce['loo_rms']:.3g} on a quantity of standard deviation {pce['variance'] ** 0.5:.3g}).")
+        lines += ["", "| parameter | S1 (Saltelli) | ST (Saltelli) | S1 (PCE) | ST (PCE) | published S1 (study's method) [%] |",
+                  "|---|---|---|---|---|---|"]
         for r in salt["indices"]:
-            lines.append(f"| {r['parameter']} | {r['S1']:.3f} ± {r['S1_conf']:.3f} | {r['ST']:.3f} ± {r['ST_conf']:.3f} |")
-            rows.append({"method": "saltelli", "parameter": r["parameter"], "S1": r["S1"], "S1_conf": r["S1_conf"],
-                         "ST": r["ST"], "ST_conf": r["ST_conf"]})
+            n = r["parameter"]
+            p1 = f"{r['S1_pce']:.3f} ± {r['S1_pce_conf']:.3f}" if "S1_pce" in r else ""
+            pt = f"{r['ST_pce']:.3f} ± {r['ST_pce_conf']:.3f}" if "ST_pce" in r else ""
+            lines.append(f"| {n} | {r['S1']:.3f} ± {r['S1_conf']:.3f} | {r['ST']:.3f} ± {r['ST_conf']:.3f} | {p1} | {pt} | "
+                         f"{PUBLISHED_S1.get(n, float('nan')):.3g} |")
+            rows.append({"method": "saltelli", "parameter": n, **{k: r[k] for k in (
+                "S1", "S1_conf", "ST", "ST_conf", "S1_pce", "S1_pce_conf", "ST_pce", "ST_pce_conf") if k in r}})
         if salt["second_order"]:
-            lines += ["", "| pair | S2 |", "|---|---|"]
-            for r in sorted(salt["second_order"], key=lambda r: -r["S2"]):
-                lines.append(f"| {r['pair']} | {r['S2']:.3f} ± {r['S2_conf']:.3f} |")
+            key = "S2" if "S2" in salt["second_order"][0] else "S2_pce"
+            lines += ["", f"| pair | {key} | published S_ij [%] |", "|---|---|---|"]
+            for r in sorted(salt["second_order"], key=lambda r: -r[key])[:6]:
+                lines.append(f"| {r['pair']} | {r[key]:.3f} ± {r[key + '_conf']:.3f} | {PUBLISHED_S2.get(r['pair'], '')} |")
+                rows.append({"method": "saltelli", "parameter": r["pair"], key: r[key], key + "_conf": r[key + "_conf"]})
     full = Path(args.full)
     if (full / "probes.csv").exists():
         t1, y1 = curve(Path(args.study) / "runs" / "00000")

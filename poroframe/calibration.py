@@ -409,6 +409,7 @@ def least_squares_from(ev: Evaluations, z_start: np.ndarray) -> dict:
 
     def fun(x):
         z = full(x)
+        ev.submit(z)                # first: the optimiser needs it before anything else
         for j in free if ev.cal.table["jobs"] > 0 else ():   # the Jacobian's points alongside (speculative)
             zj = z.copy()
             zj[j] += h if zj[j] + h <= 1.0 else -h

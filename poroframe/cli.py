@@ -134,6 +134,9 @@ def cmd_experiment(args) -> int:
     for key, (stat, p) in result["ranksums"].items():
         ref = experiment.STUDY_RANKSUMS_P.get(key)
         print(f"{'rank-sum ' + key:34s} t = {stat:5.2f}, p = {p:.2g}" + (f"   (study p = {ref})" if ref else ""))
+    sd = result["sex_difference"]
+    print(f"{'men vs women median curves':34s} RMS {sd['rms_pct_points']:.1f} %-points, permutation p = "
+          f"{sd['p_value']:.2f} (sexes reassigned among {sd['subjects']['men'] + sd['subjects']['women']} subjects)")
     for row in result.get("simulations", []):
         print(f"{row['simulation']}: RMSE {row['rmse_pct_points']:.1f} %-points against the median, "
               f"{100 * row['fraction_in_iqr']:.0f} % of the time inside the IQR")

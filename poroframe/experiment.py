@@ -14,7 +14,9 @@ analysis, see ``poroframe experiment --help``):
 - basal flow [AU]: median ± IQR of all samples of the 60 s before the first load, pooled over a
   sex's recordings (this reproduces the study's medians to 0.2 AU; its IQRs are 3.5 AU (men)
   and 0.7 AU (women) narrower, which its unstated window may explain);
-- sex differences: Wilcoxon rank-sum tests (``scipy.stats.ranksums``).
+- sex differences: Wilcoxon rank-sum tests (``scipy.stats.ranksums``) of the levels, and an exact
+  permutation test of the distance between the men's and women's median curves, sexes
+  reassigned among subjects (``sex_difference``).
 
 Against the study (``STUDY``), % of basal: medians of the levels within 1.2 % of its values
 (two of the eight exact) and IQRs within 4.1 %; its exact windows are not stated.
@@ -131,6 +133,31 @@ def summary(recordings) -> dict:
     return result
 
 
+def sex_difference(recordings, t: np.ndarray) -> dict:
+    """Do men and women have different median curves? The statistic is the RMS distance [%-points]
+    between the men's and the women's median % of basal over the times ``t``; its null
+    distribution comes from reassigning the sexes among the *subjects* (each keeps their four
+    recordings): an exact permutation test (``scipy.stats.permutation_test``; 462 splits for 6 men
+    and 5 women). A large p-value says a sex-specific model is not supported by the data."""
+    subjects = sorted({r.subject for r in recordings})
+    curves = {s: np.array([np.interp(t, r.time, r.pct) for r in recordings if r.subject == s]) for s in subjects}
+    sex = {r.subject: r.sex for r in recordings}
+    order = [s for s in subjects if sex[s] == "M"] + [s for s in subjects if sex[s] == "F"]
+    stacked = [curves[s] for s in order]              # the samples permuted are subject numbers
+    men = np.arange(sum(sex[s] == "M" for s in subjects))
+    women = np.arange(len(men), len(order))
+
+    def statistic(a, b):
+        ma = np.median(np.concatenate([stacked[int(i)] for i in a]), axis=0)
+        mb = np.median(np.concatenate([stacked[int(i)] for i in b]), axis=0)
+        return float(np.sqrt(np.mean((ma - mb) ** 2)))
+
+    res = stats.permutation_test((men, women), statistic, permutation_type="independent", vectorized=False,
+                                 alternative="greater", n_resamples=10000, random_state=1)
+    return {"rms_pct_points": float(res.statistic), "p_value": float(res.pvalue),
+            "subjects": {"men": len(men), "women": len(women)}, "window_s": [float(t[0]), float(t[-1])]}
+
+
 def fit_metrics(t_sim, ldf_pct, t, median, q25, q75) -> dict[str, float]:
     """RMSE [%-points] against the median and the fraction of time inside the IQR band, on the
     experimental grid restricted to the simulated interval (t ≥ 0)."""
@@ -188,6 +215,7 @@ def report(folder: Path, out: Path, simulations=()) -> dict:
             w.writerow([t[i]] + [pct[k][i] for k in pct] + [pu[k][i] for k in pu])
     result = summary(recordings)
     result["recordings"] = len(recordings)
+    result["sex_difference"] = sex_difference(recordings, t[t >= 0])
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
     for ax, group in zip(axes, ("men", "women")):

@@ -61,6 +61,8 @@ STUDY = (
     Parameter("jobs", "-", 2, "runs at once on this machine (0: one by one in this process)", int, 0, 1024),
     Parameter("ranks", "-", 1, "MPI ranks per run", int, 1, 4096),
     Parameter("quantity", "-", "", "the [quantities.NAME] analysed (default: the first)", str),
+    Parameter("surrogate_degree", "-", 0, "also Sobol indices of a polynomial-chaos surrogate fitted to the "
+              "completed runs, of total degree up to this (chosen by leave-one-out error; 0: none)", int, 0, 8),
 )
 STUDY_EXTRA = ("set",)
 PARAMETER = (
@@ -376,6 +378,8 @@ def analyse(study: Study, out: Path, X, labels, base, wall: float) -> dict:
             for i, n in enumerate(study.names):
                 rows.append({"parameter": n, "mu_star": r["mu_star"][i], "mu_star_conf": r["mu_star_conf"][i],
                              "sigma": r["sigma"][i], "mu": r["mu"][i]})
+    if study.table["surrogate_degree"] > 0:
+        summary["surrogate"] = _surrogate(study, X, Y, rows, second)
     _write_rows(out / "indices.csv", rows)
     if second:
         _write_rows(out / "second_order.csv", second)
@@ -389,9 +393,35 @@ def analyse(study: Study, out: Path, X, labels, base, wall: float) -> dict:
     return summary
 
 
+def _surrogate(study: Study, X, Y, rows: list[dict], second: list[dict]) -> dict:
+    """PCE indices from every completed run (poroframe.surrogate), added to ``rows`` and
+    ``second`` as S1_pce, ST_pce, S2_pce (with _conf)."""
+    from poroframe import surrogate
+
+    problem = salib_problem(study)
+    lo, hi = np.array(problem["bounds"]).T
+    logs = np.array([p["log"] for p in study.parameters])
+    ok = np.isfinite(Y)
+    x = np.where(logs, np.log10(np.where(logs, X, 1.0)), X)[ok]
+    try:
+        r = surrogate.sobol(2 * (x - lo) / (hi - lo) - 1, Y[ok], list(study.names),
+                            max_degree=study.table["surrogate_degree"], seed=study.table["seed"])
+    except ValueError as e:
+        return {"error": str(e)}
+    for row in rows:
+        n = row["parameter"]
+        row.update(S1_pce=r["S1"][n], S1_pce_conf=r["S1_conf"][n], ST_pce=r["ST"][n], ST_pce_conf=r["ST_conf"][n])
+    pairs = {s["pair"]: s for s in second}
+    for (a, b), v in r["S2"].items():
+        pairs.setdefault(f"{a}:{b}", {"pair": f"{a}:{b}"}).update(S2_pce=v, S2_pce_conf=r["S2_conf"][(a, b)])
+    second[:] = list(pairs.values())
+    return {k: r[k] for k in ("degree", "terms", "runs", "loo_rms", "loo_r2", "variance")} | {
+        "loo_by_degree": {str(k): v for k, v in r["loo_by_degree"].items()}}
+
+
 def _write_rows(path: Path, rows: list[dict]) -> None:
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
         w.writeheader()
         w.writerows({k: (repr(float(v)) if isinstance(v, (float, np.floating)) else v) for k, v in r.items()}
                     for r in rows)
@@ -404,7 +434,7 @@ def plot(out: Path, rows: list[dict], second: list[dict], title: str) -> None:
     import matplotlib.pyplot as plt
 
     names = [r["parameter"] for r in rows]
-    keys = [k for k in ("S1", "ST", "mu_star", "S1_second_order_fit") if k in rows[0]]
+    keys = [k for k in ("S1", "ST", "mu_star", "S1_second_order_fit", "S1_pce", "ST_pce") if k in rows[0]]
     fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(names) * len(keys) / 2, 3.2))
     width = 0.8 / len(keys)
     for k, key in enumerate(keys):
@@ -422,7 +452,7 @@ def plot(out: Path, rows: list[dict], second: list[dict], title: str) -> None:
         M = np.full((len(names), len(names)), np.nan)
         for s in second:
             a, b = s["pair"].split(":")
-            M[names.index(a), names.index(b)] = M[names.index(b), names.index(a)] = s["S2"]
+            M[names.index(a), names.index(b)] = M[names.index(b), names.index(a)] = s.get("S2", s.get("S2_pce"))
         fig, ax = plt.subplots(figsize=(4.2, 3.6))
         image = ax.imshow(M, cmap="viridis")
         ax.set_xticks(range(len(names)), names)

@@ -3,7 +3,6 @@ uncertainty algebra on a linear model, resumption, and bad calibration files (ex
 
 import csv
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -62,12 +61,12 @@ jobs = 0
 key = "phases.solid.E"
 minimum = 5e4
 maximum = 1e6
-initial = 2.6e5
+initial = 2.5e5
 [parameters.L_l]
 key = "phases.interstitial_fluid.permeability"
 minimum = 1e-15
 maximum = 1e-13
-initial = 3e-14
+initial = 2.5e-14
 log = true
 [parameters.alpha]
 key = "phases.vascular.exponent"
@@ -217,18 +216,25 @@ def _cal_two_params():
     ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\nbogus=1\n[parameters.E]\nkey='phases.solid.E'\nminimum=1e4\nmaximum=1e6\n",
      "calibration"),                        # the message names the key and the allowed ones
 ])
-def test_bad_calibration_files_exit_2_naming_file_and_key(tmp_path, text, key):
-    import subprocess
-    import sys
-
+def test_bad_calibration_files_are_refused_naming_file_and_key(tmp_path, text, key):
     path = tmp_path / "bad.toml"
     path.write_text(text.format(s=SCENARIO, d=DATA))
     with pytest.raises(ScenarioError) as e:
         calibration.load(path)
     assert e.value.where.startswith(key) and str(path) in e.value.source
+
+
+def test_bad_calibration_file_exits_2_with_nothing_written(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "bad.toml"
+    path.write_text(f"[calibration]\nname='x'\nscenario='{SCENARIO}'\ndata='{DATA}'\noptimiser='newton'\n"
+                    "[parameters.E]\nkey='phases.solid.E'\nminimum=1.0\nmaximum=2.0\n")
     r = subprocess.run([sys.executable, "-m", "poroframe.cli", "calibrate", str(path), "--out", str(tmp_path / "o")],
                        capture_output=True, text=True)
-    assert r.returncode == 2 and key in r.stderr and str(path) in r.stderr
+    assert r.returncode == 2 and "calibration.optimiser" in r.stderr and str(path) in r.stderr
+    assert "least_squares" in r.stderr                    # what is allowed
     assert not (tmp_path / "o").exists()                  # nothing half-written
 
 
@@ -239,3 +245,39 @@ def test_shipped_calibrations_load_and_build_their_target(path):
     tg = calibration.target(cal)
     assert tg.recordings >= 4 and len(tg.t) > 100 and np.all(tg.q25 <= tg.median) and np.all(tg.median <= tg.q75)
     assert set(tg.levels) >= {"ischaemia 1", "hyperaemia 1"}
+
+
+def test_coordinates_round_trip_with_log_parameters():
+    params = ({"name": "E", "key": "a.E", "minimum": 5e4, "maximum": 1e6, "initial": 2e5, "log": False, "fixed": False},
+              {"name": "L", "key": "a.L", "minimum": 1e-15, "maximum": 1e-13, "initial": 1e-14, "log": True, "fixed": False})
+    cal = calibration.Calibration(Path("x.toml"), {}, SCENARIO, (), DATA, (), (), params)
+    z = calibration.to_z(cal, [2e5, 1e-14])
+    np.testing.assert_allclose(z, [(2e5 - 5e4) / 9.5e5, 0.5], rtol=1e-12)
+    np.testing.assert_allclose(calibration.to_values(cal, z), [2e5, 1e-14], rtol=1e-12)
+
+
+def test_fix_from_a_sensitivity_table(tmp_path):
+    (tmp_path / "indices.csv").write_text("parameter,S1,ST\nE,0.5,0.6\nL_b,0.001,0.003\n")
+    path = tmp_path / "cal.toml"
+    path.write_text(f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{DATA}"
+fix_from = "indices.csv"\nfix_index = "ST"\nfix_below = 0.01
+[parameters.E]\nkey = "phases.solid.E"\nminimum = 5e4\nmaximum = 1e6
+[parameters.L_b]\nkey = "phases.vascular.permeability"\nminimum = 1e-10\nmaximum = 1e-8\nlog = true
+""")
+    cal = calibration.load(path)
+    assert [p["fixed"] for p in cal.parameters] == [False, True]
+    assert "ST = 0.003" in cal.parameters[1]["fixed_by"] and cal.free == (0,)
+    assert cal.parameters[1]["initial"] == 1e-9                      # the scenario's value
+
+
+def test_metrics_against_the_corridor():
+    t = np.arange(0.0, 800.0, 0.5)
+    med = 100 + 10 * np.sin(t / 30)
+    tg = calibration.Target("x", 4, t, med, med - 5, med + 5, {"ischaemia 1": 40.0})
+    m = calibration.metrics(t, med + 2.0, tg, np.ones_like(t))
+    assert m["rmse_pct_points"] == pytest.approx(2.0) and m["fraction_in_iqr"] == 1.0
+    m = calibration.metrics(t, med + 6.0, tg, np.ones_like(t))
+    assert m["fraction_in_iqr"] == 0.0
+    from poroframe import experiment
+
+    assert m["ischaemia_1_error_pct_points"] == pytest.approx(experiment.ischaemia(t, med + 6.0, 0) - 40.0)

@@ -52,6 +52,27 @@ def test_sex_differences_as_the_study(result):
             assert p == pytest.approx(experiment.STUDY_RANKSUMS_P[key], abs=0.1), key
 
 
+def test_median_curves_of_men_and_women_do_not_differ():
+    """Sexes reassigned among the 11 subjects (all 462 splits): the men-women distance of the
+    data is typical of random splits — a sex-specific model is not supported."""
+    recs = experiment.read(DATA)
+    t = experiment.grid(recs)
+    r = experiment.sex_difference(recs, t[t >= 0])
+    assert r["subjects"] == {"men": 6, "women": 5}
+    assert 10.0 < r["rms_pct_points"] < 25.0 and r["p_value"] > 0.5
+
+
+def test_the_permutation_test_finds_a_real_sex_difference():
+    """The same test on the data with the women's curves lowered by 100 %-points: p < 0.01 (the
+    smallest p an exact test of 462 splits can give is 1/462)."""
+    import dataclasses
+
+    recs = [dataclasses.replace(r, pct=r.pct - (100.0 if r.sex == "F" else 0.0)) for r in experiment.read(DATA)]
+    t = experiment.grid(recs)
+    r = experiment.sex_difference(recs, t[t >= 0])
+    assert r["p_value"] < 0.01 and r["rms_pct_points"] > 30.0
+
+
 def test_corridor_is_ordered_and_basal_is_100_percent():
     recs = experiment.read(DATA)
     t = experiment.grid(recs)

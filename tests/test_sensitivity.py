@@ -85,7 +85,7 @@ def registry():
 
 
 def test_saltelli_indices_of_ishigami_within_their_confidence_intervals(tmp_path, registry):
-    path = write_study(tmp_path, "saltelli", 256, "second_order = false")
+    path = write_study(tmp_path, "saltelli", 256, "second_order = false\nsurrogate_degree = 8")
     s = sensitivity.execute(path, tmp_path / "out", registry=registry, quiet=True)
     assert s["runs"] == 1 + 256 * 5 and not s["failed_or_missing"]
     for i, row in enumerate(s["indices"]):
@@ -97,6 +97,10 @@ def test_saltelli_indices_of_ishigami_within_their_confidence_intervals(tmp_path
     S1 = [r["S1"] for r in s["indices"]]
     ST = [r["ST"] for r in s["indices"]]
     assert S1[1] > S1[0] > S1[2] and ST[2] > S1[2] + 0.1     # x2 first; x3 acts only with x1
+    # the polynomial-chaos surrogate of the same runs: far closer than the Saltelli estimator
+    assert s["surrogate"]["degree"] >= 6 and s["surrogate"]["loo_r2"] > 0.99
+    for i, row in enumerate(s["indices"]):
+        assert abs(row["S1_pce"] - EXACT_S1[i]) < 0.03 and abs(row["ST_pce"] - EXACT_ST[i]) < 0.03, row
     # resumable: nothing is run again, the same indices come out
     runs = tmp_path / "out" / "runs"
     stamp = {p.name: (p / "run.json").stat().st_mtime_ns for p in runs.iterdir()}
@@ -170,3 +174,20 @@ def test_a_bad_study_file_is_refused_naming_the_key(tmp_path, capsys, edit, word
     err = capsys.readouterr().err
     assert all(w in err for w in words), err
     assert not (tmp_path / "out").exists()
+
+
+def test_pce_indices_of_a_polynomial_are_exact():
+    """f = x1 + x2² + x1·x3/2 on [−1, 1]³: Var x1 = 1/3, Var x2² = 4/45, Var x1x3/2 = 1/36."""
+    from poroframe import surrogate
+
+    rng = np.random.default_rng(5)
+    xi = rng.uniform(-1, 1, (60, 3))
+    y = xi[:, 0] + xi[:, 1] ** 2 + 0.5 * xi[:, 0] * xi[:, 2]
+    V = 1 / 3 + 4 / 45 + 1 / 36
+    r = surrogate.sobol(xi, y, ["a", "b", "c"], max_degree=3, bootstrap=50)
+    assert r["degree"] >= 2 and r["loo_rms"] < 1e-10 and r["variance"] == pytest.approx(V, rel=1e-10)
+    for name, s1, st in (("a", 1 / 3 / V, (1 / 3 + 1 / 36) / V), ("b", 4 / 45 / V, 4 / 45 / V), ("c", 0.0, 1 / 36 / V)):
+        assert r["S1"][name] == pytest.approx(s1, abs=1e-10) and r["ST"][name] == pytest.approx(st, abs=1e-10)
+    assert r["S2"][("a", "c")] == pytest.approx(1 / 36 / V, abs=1e-10) and r["S2"][("a", "b")] == pytest.approx(0, abs=1e-10)
+    assert r["S1_conf"]["a"] < 1e-8                    # an exact fit: every bootstrap agrees
+
