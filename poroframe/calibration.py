@@ -89,7 +89,8 @@ CALIBRATION = (
     Parameter("seed", "-", 1, "seed of the Sobol starts and of differential evolution", int, 0, None),
     Parameter("fix_from", "-", "", "sensitivity indices.csv (relative to this file): parameters whose "
               "index is below fix_below stay at their initial value", str),
-    Parameter("fix_index", "-", "ST", "column of fix_from compared with fix_below (ST, S1)", str),
+    Parameter("fix_index", "-", "ST", "column of fix_from compared with fix_below (ST, S1, ST_pce…; "
+              "METHOD:COLUMN picks the rows of one method in benchmarks/results/sensitivity.csv)", str),
     Parameter("fix_below", "-", 0.02, "fix a parameter whose index is below this", float, 0.0, 1.0),
 )
 CALIBRATION_EXTRA = ("set", "subjects", "compare")
@@ -188,19 +189,19 @@ def load(path: Path, registry=None) -> Calibration:
 
 def _fix_from(path: Path, table: dict, parameters: list[dict]) -> list[dict]:
     source = (path.parent / table["fix_from"]).resolve()
-    where = f"{path}: calibration.fix_from"
     try:
         with open(source, newline="") as f:
             rows = list(csv.DictReader(f))
     except OSError as e:
         raise ScenarioError(str(path), "calibration.fix_from", f"cannot read {source}: {e}") from e
-    column = table["fix_index"]
+    method, _, column = table["fix_index"].rpartition(":")
     index = {}
     for r in rows:
-        if r.get(column) not in (None, ""):
+        if r.get(column) not in (None, "") and (not method or r.get("method") == method):
             index.setdefault(r["parameter"], float(r[column]))
     if not index:
-        raise ScenarioError(where, "", f"{source} has no column {column!r} with values")
+        raise ScenarioError(str(path), "calibration.fix_index", f"{source} has no values in column {column!r}"
+                            + (f" for method {method!r}" if method else ""))
     out = []
     for p in parameters:
         if p["name"] in index and index[p["name"]] < table["fix_below"]:

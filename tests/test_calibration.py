@@ -281,3 +281,21 @@ def test_metrics_against_the_corridor():
     from poroframe import experiment
 
     assert m["ischaemia_1_error_pct_points"] == pytest.approx(experiment.ischaemia(t, med + 6.0, 0) - 40.0)
+
+
+def test_fix_from_picks_one_method_of_the_benchmark_table(tmp_path):
+    (tmp_path / "s.csv").write_text("method,parameter,S1,ST_pce\nstudy,E,0.1,\nstudy,L_l,0.011,\n"
+                                    "saltelli,E,0.6,0.7\nsaltelli,L_l,0.14,0.16\n")
+    path = tmp_path / "cal.toml"
+    body = f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{DATA}"\nfix_from = "s.csv"
+fix_index = "INDEX"\nfix_below = 0.02
+[parameters.E]\nkey = "phases.solid.E"\nminimum = 5e4\nmaximum = 1e6
+[parameters.L_l]\nkey = "phases.interstitial_fluid.permeability"\nminimum = 1e-15\nmaximum = 1e-13\nlog = true
+"""
+    path.write_text(body.replace("INDEX", "study:S1"))
+    assert [p["fixed"] for p in calibration.load(path).parameters] == [False, True]
+    path.write_text(body.replace("INDEX", "saltelli:ST_pce"))
+    assert [p["fixed"] for p in calibration.load(path).parameters] == [False, False]
+    path.write_text(body.replace("INDEX", "morris:mu_star"))
+    with pytest.raises(ScenarioError, match="mu_star"):
+        calibration.load(path)
