@@ -542,7 +542,7 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
     finally:
         ev.pool.shutdown(wait=True)
     wall = _time.perf_counter() - t0
-    return report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall)
+    return report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry)
 
 
 def _check_same(out: Path, cal: Calibration) -> None:
@@ -569,7 +569,7 @@ def _run_compare(cal: Calibration, out: Path, registry) -> list[Path]:
     return dirs
 
 
-def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall) -> dict:
+def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry) -> dict:
     free = list(cal.free)
     values = to_values(cal, best["z"])
     unc = uncertainty(cal, r, J_all[:, free], free)
@@ -628,7 +628,7 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall) -> 
     _write_rows(out / "fit_metrics.csv", metric_rows)
     _write_rows(out / "evaluations.csv", evaluations)
     (out / "fit.json").write_text(json.dumps(summary, indent=1, default=_json) + "\n")
-    write_fitted(cal, out, values, best["rms"], tg)
+    write_fitted(cal, out, values, best["rms"], tg, registry)
     try:
         plot(out / "fit.png", tg, curves, f"{cal.table['name']}: {tg.label} ({tg.recordings} recordings)")
     except Exception as e:  # a plot must not hide the numbers
@@ -661,7 +661,7 @@ def _write_rows(path: Path, rows: list[dict]) -> None:
                     for r in rows)
 
 
-def write_fitted(cal: Calibration, out: Path, values, rms: float, tg: Target) -> Path:
+def write_fitted(cal: Calibration, out: Path, values, rms: float, tg: Target, registry) -> Path:
     """``fitted.toml``: the base scenario (``extends``) with the fitted values; validated before
     it is written."""
     raw: dict = {"extends": os.path.relpath(cal.scenario, out.resolve()),
@@ -682,9 +682,7 @@ def write_fitted(cal: Calibration, out: Path, values, rms: float, tg: Target) ->
     tmp = out / ".fitted.toml.tmp"
     tmp.write_text(text)
     try:
-        from poroframe.plugin import load_registry
-
-        sc.load(tmp, load_registry())
+        sc.load(tmp, registry)
     except ScenarioError:
         tmp.unlink()
         raise

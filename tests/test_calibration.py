@@ -2,6 +2,7 @@
 uncertainty algebra on a linear model, resumption, and bad calibration files (exit 2)."""
 
 import csv
+import math
 import json
 from pathlib import Path
 
@@ -299,3 +300,89 @@ fix_index = "INDEX"\nfix_below = 0.02
     path.write_text(body.replace("INDEX", "morris:mu_star"))
     with pytest.raises(ScenarioError, match="mu_star"):
         calibration.load(path)
+
+
+# ----------------------------------------------------------------------------- global optimisers
+def wave_plugin():
+    """A test-only phase whose ``ldf_pct`` output is y(t) = 100 + 40 sin(2π(1 + 4a) t/100) + 30 b:
+    fitting the frequency a is the classic multimodal least-squares problem."""
+    from poroframe.hookspecs import hookimpl
+    from poroframe.parameter import Parameter as P
+    from poroframe.phase import Field, Output, Phase, PhaseType, Term
+
+    params = (P("a", "-", 0.5, "frequency parameter", float, 0.0, 1.0), P("b", "-", 0.5, "offset", float, 0.0, 1.0))
+
+    def build(p, laws):
+        import ufl
+
+        def ldf(s):
+            t = s.measures.time
+            return 100 + 40 * ufl.sin(2 * math.pi * (1 + 4 * p["a"]) * t / 100) + 30 * p["b"]
+
+        return Phase("wave", fields=(Field("z", "-", "a dummy unknown (z = 0)"),),
+                     terms=(Term("z", lambda s: s.field("z") * s.test("z") * s.measures.dx, "z = 0"),),
+                     outputs=(Output("wave", ldf, "%", "y(t)"),), parameters=p)
+
+    class Plugin:
+        @hookimpl
+        def poroframe_register_phases(self, register):
+            register(PhaseType("wave", "a multimodal test curve (test only)", params, build))
+
+    return Plugin()
+
+
+WAVE = """
+[metadata]
+name = "wave"
+[geometry]
+kind = "column"
+height = 1.0
+width = 1.0
+cells_x = 1
+cells_y = 1
+[phases.wave]
+[time]
+dt = 5.0
+end = 100.0
+[probes.ldf_pct]
+quantity = "wave"
+[output]
+fields = []
+plot = false
+"""
+
+
+@pytest.fixture(scope="module")
+def wave(tmp_path_factory):
+    from poroframe.plugin import load_registry
+
+    tmp = tmp_path_factory.mktemp("wave")
+    (tmp / "wave.toml").write_text(WAVE)
+    t = np.arange(0.0, 100.0 + 1e-9, 5.0)         # at the model's steps: both interpolate alike
+    write_recordings(tmp / "data", t, 100 + 40 * np.sin(2 * math.pi * (1 + 4 * 0.7) * t / 100) + 30 * 0.3,
+                     noise=0.0, copies=4, seed=1)
+    return tmp, load_registry([wave_plugin()])
+
+
+def _wave_calibration(tmp, optimiser, extra=""):
+    path = tmp / f"{optimiser}.toml"
+    path.write_text(f"""[calibration]\nname = "w"\nscenario = "wave.toml"\ndata = "data"\nsubjects = ["900"]
+optimiser = "{optimiser}"\njobs = 0\ntolerance = 1e-6\nmax_iterations = 10\nseed = 2\n{extra}
+[parameters.a]\nkey = "phases.wave.a"\nminimum = 0.0\nmaximum = 1.0\ninitial = 0.1
+[parameters.b]\nkey = "phases.wave.b"\nminimum = 0.0\nmaximum = 1.0\ninitial = 0.5
+""")
+    return path
+
+
+@pytest.mark.parametrize("optimiser, extra", [("multistart", "starts = 2"),
+                                              ("differential_evolution", "population = 3\ngenerations = 6")])
+def test_global_optimisers_find_the_global_minimum_that_least_squares_misses(wave, optimiser, extra):
+    tmp, registry = wave
+    local = calibration.execute(_wave_calibration(tmp, "least_squares"), tmp / "ls", registry=registry, quiet=True)
+    assert local["evaluations"] < 40
+    best = calibration.execute(_wave_calibration(tmp, optimiser, extra), tmp / optimiser, registry=registry, quiet=True)
+    a_local = next(p["value"] for p in local["parameters"] if p["parameter"] == "a")
+    a = {p["parameter"]: p["value"] for p in best["parameters"]}
+    assert local["objective_rms_pct_points"] > 5.0 and abs(a_local - 0.7) > 0.05     # a local minimum
+    assert best["objective_rms_pct_points"] < 0.05
+    assert a["a"] == pytest.approx(0.7, abs=1e-3) and a["b"] == pytest.approx(0.3, abs=1e-3)
