@@ -32,13 +32,16 @@ def table(dirs: list[Path]) -> str:
         lines += [f"## {d.name}: median of {tg['recordings']} recordings ({tg['label']}), "
                   f"{tg['window_s'][0]:g}–{tg['window_s'][1]:g} s", "",
                   f"{s['optimiser']}, objective {s['objective']}: {s['evaluations']} model runs "
-                  f"({s['failed_evaluations']} failed), {s['wall_s'] / 60:.1f} min wall on this machine; "
+                  f"({s['failed_evaluations']} failed), {s.get('wall_s_all_sessions', s['wall_s']) / 60:.1f} min wall "
+                  f"on this machine (the runs' own wall times add up to {s.get('run_wall_s', 0) / 60:.1f} min, "
+                  f"{s.get('jobs', 2)} at a time); "
                   f"residual lag-1 autocorrelation {s['residuals']['rho_lag1']:.3f} "
                   f"(effective samples {s['residuals']['n_effective']:.1f} of {s['residuals']['n']}).", "",
                   "| parameter | fitted | value | 95 % interval | determined | curve RMS change over the range [%-pt] |",
                   "|---|---|---:|---|---|---:|"]
         for p in s["parameters"]:
-            ci = (f"[{_fmt(p['ci95_low'])}, {_fmt(p['ci95_high'])}]" if p["fitted"] else f"fixed ({p['fixed_by']})")
+            ci = (f"[{_fmt(p['ci95_low'])}, {_fmt(p['ci95_high'])}]" + (" (clipped to the bounds)" if p.get(
+                "ci95_clipped_to_bounds") else "") if p["fitted"] else f"fixed ({p['fixed_by']})")
             lines.append(f"| {p['parameter']} | {'yes' if p['fitted'] else 'no'} | {_fmt(p['value'])} | {ci} | "
                          f"{'yes' if p['determined'] else 'no'}{' (at a bound)' if p['at_bound'] else ''} | "
                          f"{p['curve_rms_change_over_range_pct_points']:.1f} |")
@@ -54,6 +57,7 @@ def table(dirs: list[Path]) -> str:
         lines.append("Largest correlations (all parameters free): " +
                      ", ".join(f"{a}–{b} {corr[a][b]:+.3f}" for _, a, b in pairs[:3]) + ".")
         levels = [k for k in s["metrics"][0] if k.endswith("_error_pct_points")]
+        curve_levels = [k for k in s["metrics"][0] if k.endswith("_error_vs_median_curve_pct_points")]
         head = " | ".join(k.replace("_error_pct_points", "").replace("_", " ") for k in levels)
         lines += ["", f"| model | RMSE [%-pt] | weighted RMSE | time in IQR | {head} |",
                   "|---|---:|---:|---:|" + "---:|" * len(levels)]
@@ -62,7 +66,14 @@ def table(dirs: list[Path]) -> str:
             lines.append(f"| {m['model']} | {m['rmse_pct_points']:.1f} | {m['weighted_rmse_pct_points']:.1f} | "
                          f"{100 * m['fraction_in_iqr']:.0f} % | {errs} |")
         lines += ["", "(level columns: simulated minus the median over the recordings of each cycle's "
-                      "ischaemia level or hyperaemia peak, %-points)", ""]
+                      "ischaemia level or hyperaemia peak, %-points — a median of per-recording maxima, "
+                      "higher than the peak of the median curve)", ""]
+        if curve_levels:
+            head = " | ".join(k.split("_error")[0].replace("_", " ") for k in curve_levels)
+            lines += [f"| model | {head} |", "|---|" + "---:|" * len(curve_levels)]
+            for m in s["metrics"]:
+                lines.append(f"| {m['model']} | " + " | ".join(f"{m[k]:+.1f}" for k in curve_levels) + " |")
+            lines += ["", "(the same levels against those of the median curve, %-points)", ""]
     return "\n".join(lines) + "\n"
 
 

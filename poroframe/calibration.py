@@ -251,7 +251,12 @@ def target(cal: Calibration) -> Target:
                             "holds fewer than 10 samples of the recordings")
     values = np.array([np.interp(t, r.time, r.pct) for r in chosen])
     q25, q50, q75 = np.percentile(values, [25, 50, 75], axis=0)
-    return Target(label, len(chosen), t, q50, q25, q75, _target_levels(chosen, t[0], t[-1]))
+    levels = _target_levels(chosen, t[0], t[-1])
+    for name in list(levels):       # and the same levels of the median curve itself
+        kind, c = name.split()
+        levels[f"{name} of the median curve"] = (experiment.ischaemia if kind == "ischaemia" else
+                                                 experiment.hyperaemia)(t, q50, int(c) - 1)
+    return Target(label, len(chosen), t, q50, q25, q75, levels)
 
 
 def _target_levels(recordings, start: float, end: float) -> dict:
@@ -509,10 +514,13 @@ def metrics(t: np.ndarray, y: np.ndarray, tg: Target, w: np.ndarray) -> dict:
            "weighted_rmse_pct_points": float(np.sqrt(np.mean(((s - tg.median) / w) ** 2))),
            "fraction_in_iqr": float(np.mean((s >= tg.q25) & (s <= tg.q75)))}
     for name, level in tg.levels.items():
-        kind, c = name.split()
+        kind, c, *of_median = name.split(maxsplit=2)
         sim = (experiment.ischaemia if kind == "ischaemia" else experiment.hyperaemia)(t, y, int(c) - 1)
-        out[f"{kind}_{c}_pct"] = sim
-        out[f"{kind}_{c}_error_pct_points"] = sim - level
+        if of_median:
+            out[f"{kind}_{c}_error_vs_median_curve_pct_points"] = sim - level
+        else:
+            out[f"{kind}_{c}_pct"] = sim
+            out[f"{kind}_{c}_error_pct_points"] = sim - level
     return out
 
 
@@ -527,6 +535,7 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
     _check_same(out, cal)
     t0 = _time.perf_counter()
     ev = Evaluations(cal, out, tg, registry)
+    before = len(ev.index)
     if not quiet:
         print(f"poroframe calibrate: {cal.table['optimiser']} of {', '.join(cal.names[i] for i in cal.free)} "
               f"against the median of {tg.recordings} recordings ({tg.label}), {len(tg.t)} samples over "
@@ -542,6 +551,11 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
     finally:
         ev.pool.shutdown(wait=True)
     wall = _time.perf_counter() - t0
+    with open(out / "sessions.csv", "a") as f:        # the wall time of every invocation, summed in the report
+        if f.tell() == 0:
+            f.write("started_utc,wall_s,evaluations_on_disk_before,evaluations_after\n")
+        f.write(f"{_time.strftime('%Y-%m-%dT%H:%M:%SZ', _time.gmtime(_time.time() - wall))},{wall:.1f},"
+                f"{before},{len(ev.index)}\n")
     return report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry)
 
 
@@ -584,11 +598,14 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
         theta = math.log10(values[i]) if p["log"] else values[i]
         lo, hi = (theta - 1.96 * se, theta + 1.96 * se) if k is not None else (math.nan, math.nan)
         back = (lambda v: 10.0 ** v) if p["log"] else (lambda v: v)
+        clipped = bool(back(lo) < p["minimum"] or back(hi) > p["maximum"])
         rel = (se if k is not None else se_if_free) / span[i]
         rows.append({
             "parameter": p["name"], "key": p["key"], "fitted": k is not None, "value": float(values[i]),
             "initial": p["initial"], "minimum": p["minimum"], "maximum": p["maximum"], "log": p["log"],
-            "se" + ("_log10" if p["log"] else ""): se, "ci95_low": back(lo), "ci95_high": back(hi),
+            "se" + ("_log10" if p["log"] else ""): se,
+            "ci95_low": max(back(lo), p["minimum"]), "ci95_high": min(back(hi), p["maximum"]),
+            "ci95_clipped_to_bounds": clipped,
             "at_bound": bool(k is not None and min(best["z"][i], 1 - best["z"][i]) < 1e-3),
             "se_if_fitted_with_all": se_if_free,
             "curve_rms_change_over_range_pct_points": float(np.linalg.norm(J_all[:, i]) / math.sqrt(n)),
@@ -606,7 +623,7 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
         "calibration": str(cal.source), "target": {"label": tg.label, "recordings": tg.recordings,
                                                    "window_s": [float(tg.t[0]), float(tg.t[-1])], "samples": n,
                                                    "levels": tg.levels},
-        "objective": cal.table["objective"], "optimiser": cal.table["optimiser"],
+        "objective": cal.table["objective"], "optimiser": cal.table["optimiser"], "jobs": cal.table["jobs"],
         "objective_rms_pct_points": best["rms"], "result": {k: v for k, v in best.items() if k != "z"},
         "starts": [{k: v for k, v in s.items() if k != "z"} | {"values": dict(zip(cal.names, map(float, to_values(cal, s["z"]))))}
                    for s in starts],
@@ -622,7 +639,9 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
                      if s < 0.01 * unc_all["singular_values_pct_per_range"][0]]},
         "metrics": metric_rows,
         "evaluations": len(evaluations), "failed_evaluations": sum(e["status"] != "completed" for e in evaluations),
-        "wall_s": round(wall, 1), "out": str(out),
+        "wall_s": round(wall, 1), "wall_s_all_sessions": round(_sessions_wall(out), 1),
+        "run_wall_s": round(sum(_run_wall(out / "evals" / f"{e['index']:05d}") for e in evaluations), 1),
+        "out": str(out),
     }
     _write_rows(out / "parameters.csv", rows)
     _write_rows(out / "fit_metrics.csv", metric_rows)
@@ -634,6 +653,18 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
     except Exception as e:  # a plot must not hide the numbers
         print(f"poroframe calibrate: plot failed: {e}")
     return summary
+
+
+def _sessions_wall(out: Path) -> float:
+    with open(out / "sessions.csv", newline="") as f:
+        return sum(float(r["wall_s"]) for r in csv.DictReader(f))
+
+
+def _run_wall(run_dir: Path) -> float:
+    try:
+        return float(json.loads((run_dir / "run.json").read_text())["statistics"]["wall_time_s"])
+    except (OSError, ValueError, KeyError):
+        return 0.0
 
 
 def _matrix(names, M) -> dict:
