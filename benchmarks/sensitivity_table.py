@@ -66,7 +66,8 @@ def main(argv=None) -> str:
         blocks = (salt["runs"] - 1) // (D + 2) - salt.get("excluded_blocks", 0)
         lines += ["", "## Variance-based indices: Saltelli / Sobol (SALib) and a polynomial-chaos surrogate", "",
                   f"Design: {salt['runs']} runs (N = {(salt['runs'] - 1) // (D + 2)} base samples, first and total "
-                  f"indices); {done} completed, the first {blocks} complete blocks analysed (a stopped study "
+                  f"indices); {done} completed ({salt.get('run_wall_s', 0) / 60:.0f} min of run wall time, two "
+                  f"runs at a time on 2 cores), the first {blocks} complete blocks analysed (a stopped study "
                   f"resumes: `poroframe sensitivity scenarios/studies/phalanx_saltelli.toml`). Saltelli estimator "
                   "with 95 % bootstrap intervals; PCE: Legendre chaos fitted by least squares to the same "
                   "completed runs, indices from its coefficients, 95 % intervals from 500 bootstrap refits."]
