@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -50,9 +51,10 @@ def jit(comm: MPI.Comm, compile_):
         cache.mkdir(parents=True, exist_ok=True)
         lock = open(cache / "poroframe.lock", "w")
         fcntl.flock(lock, fcntl.LOCK_EX)
-        for c_file in cache.glob("*.c"):
-            if not c_file.with_suffix(".c.cached").exists():
-                c_file.unlink(missing_ok=True)
+        names = set(os.listdir(cache))       # one listing: the cache holds thousands of files
+        for name in names:
+            if name.endswith(".c") and name + ".cached" not in names:
+                (cache / name).unlink(missing_ok=True)
     try:
         return compile_()
     finally:

@@ -81,13 +81,14 @@ def sobol(xi: np.ndarray, y: np.ndarray, names, max_degree: int = 3, bootstrap: 
     degree = min(fits, key=lambda p: fits[p][2])
     c, alphas, loo = fits[degree]
     result = indices(c, alphas, names)
+    A = design_matrix(xi, alphas)
     rng = np.random.default_rng(seed)
     boots = []
     for _ in range(bootstrap):
         k = rng.integers(0, n, n)
         if len(np.unique(k)) <= len(alphas):
             continue
-        cb, *_ = np.linalg.lstsq(design_matrix(xi[k], alphas), y[k], rcond=None)
+        cb, *_ = np.linalg.lstsq(A[k], y[k], rcond=None)
         boots.append(indices(cb, alphas, names))
     for key in ("S1", "ST", "S2"):
         result[key + "_conf"] = {m: float(1.96 * np.std([b[key][m] for b in boots])) for m in result[key]}

@@ -55,19 +55,19 @@ data = "{data}"
 subjects = ["900"]
 set = [{sets}]
 optimiser = "{optimiser}"
-tolerance = 1e-4
+tolerance = 1e-3
 jobs = 0
 {extra}
 [parameters.E]
 key = "phases.solid.E"
 minimum = 5e4
 maximum = 1e6
-initial = 2.5e5
+initial = 2.3e5
 [parameters.L_l]
 key = "phases.interstitial_fluid.permeability"
 minimum = 1e-15
 maximum = 1e-13
-initial = 2.5e-14
+initial = 1.6e-14
 log = true
 [parameters.alpha]
 key = "phases.vascular.exponent"
