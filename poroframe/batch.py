@@ -36,6 +36,14 @@ def message_of(run_dir: Path) -> str:
     return str(info.get("message") or info.get("failure") or "")
 
 
+def wall_of(run_dir: Path) -> float:
+    """The run's own wall time [s] from ``run.json`` (0 if it never ended)."""
+    try:
+        return float(json.loads((Path(run_dir) / "run.json").read_text())["statistics"]["wall_time_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0.0
+
+
 def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process: bool = False,
               ranks: int = 1, registry=None) -> str:
     """Run ``scenario`` with ``--set`` values ``sets`` into ``run_dir`` unless it already ended

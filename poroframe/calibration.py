@@ -57,7 +57,7 @@ import numpy as np
 
 from poroframe import experiment
 from poroframe import scenario as sc
-from poroframe.batch import message_of, run_point, status_of
+from poroframe.batch import message_of, run_point, status_of, wall_of
 from poroframe.errors import ScenarioError
 from poroframe.output import atomic_write
 from poroframe.parameter import REQUIRED, Parameter, validate_table
@@ -640,7 +640,7 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
         "metrics": metric_rows,
         "evaluations": len(evaluations), "failed_evaluations": sum(e["status"] != "completed" for e in evaluations),
         "wall_s": round(wall, 1), "wall_s_all_sessions": round(_sessions_wall(out), 1),
-        "run_wall_s": round(sum(_run_wall(out / "evals" / f"{e['index']:05d}") for e in evaluations), 1),
+        "run_wall_s": round(sum(wall_of(out / "evals" / f"{e['index']:05d}") for e in evaluations), 1),
         "out": str(out),
     }
     _write_rows(out / "parameters.csv", rows)
@@ -658,13 +658,6 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
 def _sessions_wall(out: Path) -> float:
     with open(out / "sessions.csv", newline="") as f:
         return sum(float(r["wall_s"]) for r in csv.DictReader(f))
-
-
-def _run_wall(run_dir: Path) -> float:
-    try:
-        return float(json.loads((run_dir / "run.json").read_text())["statistics"]["wall_time_s"])
-    except (OSError, ValueError, KeyError):
-        return 0.0
 
 
 def _matrix(names, M) -> dict:

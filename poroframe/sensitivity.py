@@ -42,7 +42,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from poroframe import scenario as sc
-from poroframe.batch import run_point, status_of
+from poroframe.batch import run_point, status_of, wall_of
 from poroframe.errors import ScenarioError
 from poroframe.output import atomic_write
 from poroframe.parameter import REQUIRED, Parameter, validate_table
@@ -341,7 +341,7 @@ def analyse(study: Study, out: Path, X, labels, base, wall: float) -> dict:
     failed = [i for i, s in enumerate(statuses) if s != "completed"]
     method = study.table["method"]
     summary = {"method": method, "runs": len(X), "failed_or_missing": failed, "wall_s": round(wall, 1),
-               "run_wall_s": round(sum(_run_wall(out / "runs" / f"{i:05d}") for i in range(len(X))), 1),
+               "run_wall_s": round(sum(wall_of(out / "runs" / f"{i:05d}") for i in range(len(X))), 1),
                "quantity": study.quantity, "base": dict(zip(study.names, base))}
     rows, second = [], []
     if method == "study":
@@ -392,13 +392,6 @@ def analyse(study: Study, out: Path, X, labels, base, wall: float) -> dict:
     except Exception as e:  # a plot must not hide the numbers
         print(f"poroframe sensitivity: plot failed: {e}", file=sys.stderr)
     return summary
-
-
-def _run_wall(run_dir: Path) -> float:
-    try:
-        return float(json.loads((run_dir / "run.json").read_text())["statistics"]["wall_time_s"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return 0.0
 
 
 def _surrogate(study: Study, X, Y, rows: list[dict], second: list[dict]) -> dict:

@@ -90,3 +90,23 @@ def run_and_signal(args, out: Path, after_rows: int, ranks: int = 1, sig=None, t
             break
         time.sleep(0.05)
     return p.returncode, err
+
+
+def output_phase_plugin(name: str, description: str, params, outputs):
+    """A test-only plugin registering phase ``name``: one dummy unknown z = 0 and the outputs
+    ``outputs(parameter values)`` (a tuple of poroframe.phase.Output) — an analytic model run
+    through the whole machinery (scenarios, probes, results directories)."""
+    from poroframe.hookspecs import hookimpl
+    from poroframe.phase import Field, Phase, PhaseType, Term
+
+    def build(p, laws):
+        return Phase(name, fields=(Field("z", "-", "a dummy unknown (z = 0)"),),
+                     terms=(Term("z", lambda s: s.field("z") * s.test("z") * s.measures.dx, "z = 0"),),
+                     outputs=outputs(p), parameters=p)
+
+    class Plugin:
+        @hookimpl
+        def poroframe_register_phases(self, register):
+            register(PhaseType(name, description, params, build))
+
+    return Plugin()

@@ -306,29 +306,22 @@ fix_index = "INDEX"\nfix_below = 0.02
 def wave_plugin():
     """A test-only phase whose ``ldf_pct`` output is y(t) = 100 + 40 sin(2π(1 + 4a) t/100) + 30 b:
     fitting the frequency a is the classic multimodal least-squares problem."""
-    from poroframe.hookspecs import hookimpl
     from poroframe.parameter import Parameter as P
-    from poroframe.phase import Field, Output, Phase, PhaseType, Term
+    from poroframe.phase import Output
+    from tests.helpers import output_phase_plugin
 
     params = (P("a", "-", 0.5, "frequency parameter", float, 0.0, 1.0), P("b", "-", 0.5, "offset", float, 0.0, 1.0))
 
-    def build(p, laws):
+    def outputs(p):
         import ufl
 
         def ldf(s):
             t = s.measures.time
             return 100 + 40 * ufl.sin(2 * math.pi * (1 + 4 * p["a"]) * t / 100) + 30 * p["b"]
 
-        return Phase("wave", fields=(Field("z", "-", "a dummy unknown (z = 0)"),),
-                     terms=(Term("z", lambda s: s.field("z") * s.test("z") * s.measures.dx, "z = 0"),),
-                     outputs=(Output("wave", ldf, "%", "y(t)"),), parameters=p)
+        return (Output("wave", ldf, "%", "y(t)"),)
 
-    class Plugin:
-        @hookimpl
-        def poroframe_register_phases(self, register):
-            register(PhaseType("wave", "a multimodal test curve (test only)", params, build))
-
-    return Plugin()
+    return output_phase_plugin("wave", "a multimodal test curve (test only)", params, outputs)
 
 
 WAVE = """

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from poroframe import sensitivity
-from poroframe.hookspecs import hookimpl
 from poroframe.parameter import Parameter
-from poroframe.phase import Field, Output, Phase, PhaseType, Term
+from poroframe.phase import Output
 from poroframe.plugin import load_registry
+from tests.helpers import output_phase_plugin
 
 A, B = 7.0, 0.1
 # the known indices of f = sin x1 + a sin² x2 + b x3⁴ sin x1 on [−π, π]³
@@ -28,23 +28,13 @@ EXACT_ST = [(V1 + V13) / V, V2 / V, V13 / V]
 def ishigami_plugin():
     params = tuple(Parameter(f"x{i}", "-", 0.0, f"input x{i}", float, -math.pi, math.pi) for i in (1, 2, 3))
 
-    def build(p, laws):
+    def outputs(p):
         from dolfinx import fem
 
         value = math.sin(p["x1"]) + A * math.sin(p["x2"]) ** 2 + B * p["x3"] ** 4 * math.sin(p["x1"])
-        return Phase(
-            "ishigami",
-            fields=(Field("z", "-", "a dummy unknown (z = 0)"),),
-            terms=(Term("z", lambda s: s.field("z") * s.test("z") * s.measures.dx, "z = 0"),),
-            outputs=(Output("ishigami", lambda s: fem.Constant(s.measures.mesh, value), "-", "f(x1, x2, x3)"),),
-            parameters=p)
+        return (Output("ishigami", lambda s: fem.Constant(s.measures.mesh, value), "-", "f(x1, x2, x3)"),)
 
-    class Plugin:
-        @hookimpl
-        def poroframe_register_phases(self, register):
-            register(PhaseType("ishigami", "the Ishigami function (test only)", params, build))
-
-    return Plugin()
+    return output_phase_plugin("ishigami", "the Ishigami function (test only)", params, outputs)
 
 
 SCENARIO = """
