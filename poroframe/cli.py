@@ -17,14 +17,14 @@ _LABELS = {2: "error", 3: "stopped"}
 
 
 def _registry():
-    from poroframe.plugin import load_registry
+    from poroframe.core.plugin import load_registry
 
     return load_registry()
 
 
 def _load(args):
     """The registry and the validated scenarios [(label, Scenario)] (one unless [sweep])."""
-    from poroframe.sweep import load_all
+    from poroframe.studies.sweep import load_all
 
     registry = _registry()
     return registry, load_all(args.file, registry, args.set or ())
@@ -51,7 +51,7 @@ def cmd_plugins(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from poroframe.model import prepare
+    from poroframe.core.model import prepare
 
     registry, scenarios = _load(args)
     for label, sc in scenarios:
@@ -68,7 +68,7 @@ def cmd_run(args) -> int:
 
     from mpi4py import MPI
 
-    from poroframe.sweep import run_sweep
+    from poroframe.studies.sweep import run_sweep
 
     if args.resume:
         if args.out:
@@ -108,7 +108,7 @@ def cmd_run(args) -> int:
 def _status(out) -> str | None:
     from mpi4py import MPI
 
-    from poroframe.output import read_info
+    from poroframe.run.output import read_info
 
     status = None
     if MPI.COMM_WORLD.rank == 0:
@@ -120,7 +120,7 @@ def _status(out) -> str | None:
 
 
 def cmd_experiment(args) -> int:
-    from poroframe import experiment
+    from poroframe_ldf import experiment
 
     result = experiment.report(Path(args.data), Path(args.out), args.simulations or ())
     print(f"{'quantity':34s} {'poroframe':>18s} {'study':>18s}")
@@ -145,7 +145,7 @@ def cmd_experiment(args) -> int:
 
 
 def cmd_sensitivity(args) -> int:
-    from poroframe import sensitivity
+    from poroframe.studies import sensitivity
 
     summary = sensitivity.execute(Path(args.file), Path(args.out) if args.out else None, only=args.only,
                                   analyse_only=args.analyse_only)
@@ -162,7 +162,7 @@ def cmd_sensitivity(args) -> int:
 
 
 def cmd_calibrate(args) -> int:
-    from poroframe import calibration
+    from poroframe.studies import calibration
 
     out = Path(args.out) if args.out else None
     summary = calibration.execute(Path(args.file), out)
@@ -185,7 +185,7 @@ def cmd_calibrate(args) -> int:
 
 
 def cmd_schema(args) -> int:
-    from poroframe.schema import reference
+    from poroframe.core.schema import reference
 
     print(reference(_registry()))
     return EXIT_OK
@@ -202,9 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_schema)
     p = sub.add_parser("experiment", help="analyse the in-vivo LDF recordings; compare simulations",
                        description="Median/IQR corridors, ischaemia and hyperaemia levels, Wilcoxon "
-                                   "rank-sum tests between sexes (see poroframe.experiment), and with "
+                                   "rank-sum tests between sexes (see poroframe_ldf.experiment), and with "
                                    "--simulations the comparison figure and fit metrics.")
-    p.add_argument("data", help="folder of LDF recordings with index.csv (e.g. ../shared/data/ldf)")
+    p.add_argument("data", help="folder of LDF recordings with index.csv (e.g. data/ldf)")
     p.add_argument("--out", default="results/experiment", help="output folder")
     p.add_argument("--simulations", nargs="*", metavar="RUN", help="results directories with an ldf_pct probe")
     p.set_defaults(func=cmd_experiment)

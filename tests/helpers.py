@@ -24,8 +24,8 @@ def read_probes(path: Path) -> dict[str, np.ndarray]:
 
 def run_inprocess(scenario: Path, out: Path, sets=()):
     """Run a scenario in this process (serial); return (run.json dict, probes)."""
-    from poroframe import scenario as sc
-    from poroframe.plugin import load_registry
+    from poroframe.core import scenario as sc
+    from poroframe.core.plugin import load_registry
     from poroframe.run import run
 
     registry = load_registry()
@@ -94,10 +94,10 @@ def run_and_signal(args, out: Path, after_rows: int, ranks: int = 1, sig=None, t
 
 def output_phase_plugin(name: str, description: str, params, outputs):
     """A test-only plugin registering phase ``name``: one dummy unknown z = 0 and the outputs
-    ``outputs(parameter values)`` (a tuple of poroframe.phase.Output) — an analytic model run
+    ``outputs(parameter values)`` (a tuple of poroframe.core.phase.Output) — an analytic model run
     through the whole machinery (scenarios, probes, results directories)."""
-    from poroframe.hookspecs import hookimpl
-    from poroframe.phase import Field, Phase, PhaseType, Term
+    from poroframe.core.hookspecs import hookimpl
+    from poroframe.core.phase import Field, Phase, PhaseType, Term
 
     def build(p, laws):
         return Phase(name, fields=(Field("z", "-", "a dummy unknown (z = 0)"),),

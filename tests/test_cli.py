@@ -1,4 +1,4 @@
-"""The command line (poroframe.cli) and the results directory (poroframe.output, poroframe.run)."""
+"""The command line (poroframe.cli) and the results directory (poroframe.run.output, poroframe.run)."""
 
 import json
 import signal

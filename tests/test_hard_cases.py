@@ -29,9 +29,9 @@ SHORT_PHALANX = ["geometry.size_probe=1.0e-3", "geometry.size_inlet=1.5e-3", "ge
 def run(path, out, sets=()):
     """Run a scenario file (its [sweep], if any, dropped) with ``--set`` overrides; return
     (run.json, probes) whether it completed or failed."""
-    from poroframe import scenario as sc
+    from poroframe.core import scenario as sc
     from poroframe.errors import SolveError
-    from poroframe.plugin import load_registry
+    from poroframe.core.plugin import load_registry
     from poroframe.run import run as run_scenario
 
     registry = load_registry()

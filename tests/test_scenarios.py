@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from poroframe.scenario import read_toml
+from poroframe.core.scenario import read_toml
 from tests.helpers import SCENARIOS, read_probes, run_cli
 
 pytestmark = pytest.mark.mpi

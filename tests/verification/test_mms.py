@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 import ufl
 
-from poroframe import scenario as sc
-from poroframe.hookspecs import hookimpl
-from poroframe.model import prepare
-from poroframe.phase import Output, Phase, PhaseType, Term
-from poroframe.plugin import load_registry
+from poroframe.core import scenario as sc
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.model import prepare
+from poroframe.core.phase import Output, Phase, PhaseType, Term
+from poroframe.core.plugin import load_registry
 from poroframe.run import run
-from poroframe.state import State
+from poroframe.core.state import State
 from tests.helpers import read_probes
 
 pytestmark = pytest.mark.verification

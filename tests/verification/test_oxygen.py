@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 import ufl
 
-from poroframe import scenario as sc
-from poroframe.hookspecs import hookimpl
-from poroframe.phase import Output, Phase, PhaseType
-from poroframe.plugin import load_registry
+from poroframe.core import scenario as sc
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.phase import Output, Phase, PhaseType
+from poroframe.core.plugin import load_registry
 from poroframe.run import run
 from tests.helpers import read_probes
 

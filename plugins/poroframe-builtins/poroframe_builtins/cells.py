@@ -26,9 +26,9 @@ import math
 
 import ufl
 
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import Parameter
-from poroframe.phase import ConstitutiveLaw, Field, Initial, Law, LawSlot, Output, Phase, PhaseType, Term
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import Parameter
+from poroframe.core.phase import ConstitutiveLaw, Field, Initial, Law, LawSlot, Output, Phase, PhaseType, Term
 
 PARAMETERS = (
     Parameter("permeability", "m^2", 1e-14, "intrinsic permeability k_c of the cell phase", float,

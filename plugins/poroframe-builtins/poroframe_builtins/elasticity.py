@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import ufl
 
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import REQUIRED, Parameter
-from poroframe.phase import ConstitutiveLaw
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import REQUIRED, Parameter
+from poroframe.core.phase import ConstitutiveLaw
 
 YOUNG = Parameter("E", "Pa", REQUIRED, "Young's modulus of the drained solid", float, 0.0, None,
                   open_minimum=True)

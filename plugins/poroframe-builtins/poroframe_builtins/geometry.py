@@ -7,9 +7,10 @@ from pathlib import Path
 from types import MappingProxyType
 
 from poroframe.errors import ScenarioError
-from poroframe.geometry import GeometryType, Region, from_gmsh_model, msh_physical_names
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import REQUIRED, Parameter
+from poroframe.core.geometry import GeometryType, Region, msh_physical_names
+from poroframe.fem import from_gmsh_model
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import REQUIRED, Parameter
 
 COLUMN_REGIONS = MappingProxyType({
     "bottom": Region("bottom", 1, 1), "left": Region("left", 1, 2), "right": Region("right", 1, 3),

@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import ufl
 
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import Parameter
-from poroframe.phase import Field, Initial, InternalVariable, Law, Output, Phase, PhaseType, Term
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import Parameter
+from poroframe.core.phase import Field, Initial, InternalVariable, Law, Output, Phase, PhaseType, Term
 
 PARAMETERS = (
     Parameter("permeability", "m^2", 1e-14, "intrinsic permeability k_l of the interstitium",

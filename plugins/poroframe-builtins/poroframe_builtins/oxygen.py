@@ -61,9 +61,9 @@ import math
 
 import ufl
 
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import Parameter
-from poroframe.phase import Field, Initial, InternalVariable, Law, Output, Phase, PhaseType, Term
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import Parameter
+from poroframe.core.phase import Field, Initial, InternalVariable, Law, Output, Phase, PhaseType, Term
 
 MASS_FRACTION_PER_MMHG = 1.39e-6 * 32e-3 / 1.0e-3 / 1000.0   # (mol/L/mmHg)(kg/mol)/(m³/L)/(kg/m³)
 

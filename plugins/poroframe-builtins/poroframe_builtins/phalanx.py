@@ -22,9 +22,10 @@ from pathlib import Path
 from types import MappingProxyType
 
 from poroframe.errors import ScenarioError
-from poroframe.geometry import GeometryType, Region, from_gmsh_model, msh_physical_names
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import Parameter
+from poroframe.core.geometry import GeometryType, Region, msh_physical_names
+from poroframe.fem import from_gmsh_model
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import Parameter
 
 from poroframe_builtins.geometry import Gmsh
 

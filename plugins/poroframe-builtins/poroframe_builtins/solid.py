@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import ufl
 
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import Parameter
-from poroframe.phase import (VECTOR, Field, Law, LawSlot, NaturalCondition, Output, Phase,
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import Parameter
+from poroframe.core.phase import (VECTOR, Field, Law, LawSlot, NaturalCondition, Output, Phase,
                              PhaseType, Term)
 
 PARAMETERS = (Parameter("degree", "-", 2, "Lagrange degree of the displacement", int, 1, 4),)

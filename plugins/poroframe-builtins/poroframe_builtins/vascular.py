@@ -33,9 +33,9 @@ import math
 
 import ufl
 
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import Parameter
-from poroframe.phase import (ConstitutiveLaw, Field, Initial, Law, LawSlot, Output, Phase,
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import Parameter
+from poroframe.core.phase import (ConstitutiveLaw, Field, Initial, Law, LawSlot, Output, Phase,
                              PhaseType, Term)
 
 PARAMETERS = (

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import ufl
 
-from poroframe.hookspecs import hookimpl
-from poroframe.parameter import REQUIRED, Parameter
-from poroframe.phase import ConstitutiveLaw
+from poroframe.core.hookspecs import hookimpl
+from poroframe.core.parameter import REQUIRED, Parameter
+from poroframe.core.phase import ConstitutiveLaw
 
 PARAMETERS = (
     Parameter("E", "Pa", REQUIRED, "Young's modulus (small-strain limit)", float, 0.0, None,

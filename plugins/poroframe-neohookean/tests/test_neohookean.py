@@ -8,7 +8,7 @@ import pytest
 from scipy.optimize import brentq
 
 from poroframe.cli import main
-from poroframe.plugin import load_registry
+from poroframe.core.plugin import load_registry
 
 ROOT = Path(__file__).resolve().parents[3]
 SCENARIO = ROOT / "scenarios" / "terzaghi_column.toml"

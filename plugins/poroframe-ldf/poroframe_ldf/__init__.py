@@ -1,0 +1,1 @@
+"""poroframe-ldf: the in-vivo laser-Doppler recordings as a poroframe plugin."""

@@ -1,0 +1,77 @@
+"""The geometry contract: named regions of a mesh, and the geometry kinds plugins register
+(the DOLFINx side, building a mesh from a gmsh model, is :func:`poroframe.fem.from_gmsh_model`)."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Callable, Mapping
+
+from mpi4py import MPI
+
+from poroframe.core.parameter import Parameter
+
+
+@dataclass(frozen=True)
+class Region:
+    """A named part of the mesh: ``dim`` is the topological dimension, ``tag`` the marker."""
+
+    name: str
+    dim: int
+    tag: int
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """A distributed mesh with its cell and facet markers and their names."""
+
+    mesh: Any
+    cell_tags: Any
+    facet_tags: Any
+    regions: Mapping[str, Region]
+
+    @property
+    def dim(self) -> int:
+        return self.mesh.geometry.dim
+
+
+@dataclass(frozen=True)
+class GeometryType:
+    """What a plugin registers for ``[geometry] kind = NAME``.
+
+    Attributes:
+        parameters: the other keys of ``[geometry]``.
+        regions: ``regions(parameters) -> {name: Region}`` without building the mesh (so that
+            ``poroframe check`` can validate region names); may raise ScenarioError.
+        build: ``build(comm, parameters) -> Geometry``, collective over ``comm``.
+        dim: space dimension, or ``regions``-dependent (``None``).
+    """
+
+    name: str
+    description: str
+    parameters: tuple[Parameter, ...]
+    regions: Callable[[Mapping[str, Any], str], Mapping[str, Region]]
+    build: Callable[[MPI.Comm, Mapping[str, Any]], Geometry]
+
+
+_PHYSICAL_NAMES = re.compile(r"\$PhysicalNames\s*\n\s*(\d+)\s*\n(.*?)\$EndPhysicalNames", re.S)
+
+
+def msh_physical_names(path: Path) -> dict[str, Region]:
+    """Named physical groups of a gmsh ``.msh`` file (MSH 2.2 or 4.1, ASCII), read as text.
+
+    Only the ``$PhysicalNames`` section is parsed, so this is cheap and needs no gmsh.
+    """
+    with open(path, "r", encoding="utf-8", errors="replace") as f:
+        head = f.read(1 << 20)
+    match = _PHYSICAL_NAMES.search(head)
+    if not match:
+        return {}
+    regions = {}
+    for line in match.group(2).strip().splitlines()[: int(match.group(1))]:
+        dim, tag, name = line.split(maxsplit=2)
+        name = name.strip().strip('"')
+        regions[name] = Region(name, int(dim), int(tag))
+    return regions

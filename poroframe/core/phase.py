@@ -1,0 +1,199 @@
+"""The phase contract: what a phase plugin declares and contributes.
+
+A plugin registers a :class:`PhaseType` (name, parameters, law slots, a ``build`` function).
+Once the scenario is validated the core calls ``build(parameters, laws)`` and receives a
+:class:`Phase`: plain data listing the fields the phase adds, the state laws it provides
+(and which it requires), its residual terms, natural boundary conditions, initial values,
+internal variables and outputs. Nothing here touches DOLFINx: the UFL is built later by the
+core, through the ``build`` callables, each of which receives a :class:`poroframe.core.state.State`
+restricted to the laws it declared in ``requires``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from poroframe.core.parameter import Parameter
+
+SCALAR, VECTOR = "scalar", "vector"
+COMPONENTS = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class Field:
+    """An unknown a phase adds to the mixed problem.
+
+    Attributes:
+        name: unique across phases, e.g. ``"u"``, ``"p_l"``; also the equation name of the
+            residual terms tested with its test function.
+        unit: SI unit of the unknown.
+        degree: Lagrange degree.
+        shape: ``"scalar"`` or ``"vector"`` (one component per space dimension).
+        family: basix family name.
+        moves_mesh: with ``[geometry] motion = "updated"`` the mesh is moved by this field's
+            increment after each step (a displacement) [m].
+    """
+
+    name: str
+    unit: str
+    description: str
+    degree: int = 1
+    shape: str = SCALAR
+    family: str = "Lagrange"
+    moves_mesh: bool = False
+
+
+@dataclass(frozen=True)
+class Law:
+    """A named state law: a UFL expression that other phases use by name.
+
+    ``build(state)`` returns the expression; ``state`` answers ``field``, ``law`` (only for the
+    names in ``requires``), ``parameter`` and ``previous``. ``overrides`` declares that this law
+    replaces another phase's law of the same name (e.g. the cells redefine the solid pressure);
+    without it, two providers of one name are an error.
+    """
+
+    name: str
+    build: Callable[[Any], Any]
+    unit: str
+    description: str
+    requires: tuple[str, ...] = ()
+    overrides: bool = False
+
+
+@dataclass(frozen=True)
+class Term:
+    """A residual term ``build(state) -> ufl.Form`` of the equation tested by field ``equation``.
+
+    ``optional`` names laws the term uses when some selected phase provides them
+    (``state.has_law(name)`` tells); their absence is not an error.
+    """
+
+    equation: str
+    build: Callable[[Any], Any]
+    description: str
+    requires: tuple[str, ...] = ()
+    optional: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class NaturalCondition:
+    """A boundary condition that enters the weak form (a traction, a flux).
+
+    The scenario writes ``[boundary.REGION] NAME = value``; the core turns the value (number or
+    curve) into a time-dependent constant ``g`` and adds ``build(state, g, ds_region)`` to the
+    residual.
+    """
+
+    name: str
+    equation: str
+    unit: str
+    description: str
+    build: Callable[[Any, Any, Any], Any]
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial value of a field [its unit], a constant. ``overrides`` as for :class:`Law`."""
+
+    field: str
+    value: float
+    overrides: bool = False
+
+
+@dataclass(frozen=True)
+class InternalVariable:
+    """A quantity stored between steps and updated after each converged step.
+
+    During a step ``state.field(name)`` is the value after the previous step; after the step the
+    core interpolates ``update(state)`` (built with the new unknowns) into it. Discretised as
+    discontinuous Lagrange of ``degree``. ``law`` is the state law through which the phase
+    exposes it: the core creates the variable only when that law (or the variable itself, as a
+    probe or output) is used by the run, so a scene pays for no internal state it does not need.
+    """
+
+    name: str
+    unit: str
+    description: str
+    initial: float
+    update: Callable[[Any], Any]
+    law: str
+    requires: tuple[str, ...] = ()
+    degree: int = 0
+
+
+@dataclass(frozen=True)
+class Output:
+    """A named quantity for probes and field output, built from the state.
+
+    ``rate``: the quantity is a rate over the step that uses the previous state (a storage term
+    of a balance); its probes are evaluated after the solve and before the state advances (same
+    mesh, same previous state as the residual), so that balances close to the Newton tolerance.
+    ``quadrature``: form metadata for the integrals of its probes (e.g. the vertex rule of a
+    lumped term), so that they integrate exactly as the residual does.
+    """
+
+    name: str
+    build: Callable[[Any], Any]
+    unit: str
+    description: str
+    requires: tuple[str, ...] = ()
+    rate: bool = False
+    quadrature: Mapping[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class Phase:
+    """What one selected phase contributes to a run (built from validated parameters)."""
+
+    name: str
+    fields: tuple[Field, ...] = ()
+    laws: tuple[Law, ...] = ()
+    terms: tuple[Term, ...] = ()
+    natural_conditions: tuple[NaturalCondition, ...] = ()
+    initial: tuple[Initial, ...] = ()
+    internal: tuple[InternalVariable, ...] = ()
+    outputs: tuple[Output, ...] = ()
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class LawSlot:
+    """A phase parameter that names a registered :class:`ConstitutiveLaw` of ``kind``."""
+
+    key: str
+    kind: str
+    default: str
+    description: str
+
+
+@dataclass(frozen=True)
+class PhaseType:
+    """What a plugin registers: ``build(parameters, laws) -> Phase``.
+
+    ``parameters`` are validated against ``parameters`` (plus the chosen laws' own parameters);
+    ``laws`` maps each slot key to the object the chosen law's ``build`` returned.
+    """
+
+    name: str
+    description: str
+    parameters: tuple[Parameter, ...]
+    build: Callable[[Mapping[str, Any], Mapping[str, Any]], Phase]
+    slots: tuple[LawSlot, ...] = ()
+    check: Callable[[Mapping[str, Any]], list[tuple[str, str]]] = lambda parameters: []
+    """``check(parameters)`` -> [(key, what is wrong)] for constraints between parameters."""
+
+
+@dataclass(frozen=True)
+class ConstitutiveLaw:
+    """A swappable constitutive law: ``build(parameters)`` returns what the phase's slot expects.
+
+    For ``solid.stress`` that is a function ``stress(u) -> UFL tensor`` [Pa].
+    """
+
+    kind: str
+    name: str
+    description: str
+    parameters: tuple[Parameter, ...]
+    build: Callable[[Mapping[str, Any]], Any]

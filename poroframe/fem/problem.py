@@ -1,0 +1,306 @@
+"""The discrete problem: one mixed space from the selected phases' fields, the residual as the
+sum of their terms, Dirichlet and natural conditions, internal variables and probes.
+
+The core never asks which phase it holds: it sums what the phases contribute.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+import ufl
+
+from poroframe import fem
+from poroframe.errors import PluginError, SolveError
+from poroframe.core.geometry import Geometry
+from poroframe.core.model import DOMAIN, Model
+from poroframe.core.phase import COMPONENTS, VECTOR
+from poroframe.fem.solvers import REUSE
+from poroframe.core.state import State
+
+
+@dataclass(frozen=True)
+class Measures:
+    """What the build callables of phases integrate with.
+
+    Attributes:
+        dx: cell measure (all cells; ``dx(tag)`` for a tagged volume).
+        dt: the time step Δt [s] of the current step, a constant.
+        time: the time t_{n+1} [s] of the current step, a constant.
+        x: spatial coordinate [m]; n: outward unit normal; gdim: space dimension.
+    """
+
+    mesh: Any
+    dx: Any
+    ds_measure: Any
+    dt: Any
+    time: Any
+    x: Any
+    n: Any
+    gdim: int
+    regions: Any
+
+    def ds(self, region: str):
+        return self.ds_measure(self.regions[region].tag)
+
+    def dx_region(self, region: str):
+        return self.dx if region == DOMAIN else self.dx(self.regions[region].tag)
+
+
+class Problem:
+    """Holds the DOLFINx objects of one run and advances them one step at a time."""
+
+    def __init__(self, model: Model, geometry: Geometry, solver_options: dict):
+        self.model, self.geometry = model, geometry
+        domain = geometry.mesh
+        self.comm = domain.comm
+        for name, region in model.regions.items():
+            if name not in geometry.regions:
+                raise PluginError(f"region {name!r} announced by the geometry is missing from its mesh")
+        q = model.scenario.discretisation["quadrature_degree"]
+        dx, ds = fem.measures(domain, geometry.cell_tags, geometry.facet_tags, q)
+        self.dt = fem.constant(domain, model.scenario.time["dt"])
+        self.time = fem.constant(domain, model.scenario.time["start"])
+        self.measures = Measures(domain, dx, ds, self.dt, self.time, ufl.SpatialCoordinate(domain),
+                                 ufl.FacetNormal(domain), domain.geometry.dim, geometry.regions)
+
+        n = len(model.fields)
+        self.W = fem.mixed_space(domain, model.fields)
+        self.w, self.w_prev = fem.function(self.W, "state"), fem.function(self.W, "previous")
+        current, previous = fem.split(self.w, n), fem.split(self.w_prev, n)
+        tests = fem.split(ufl.TestFunction(self.W), n) if n > 1 else (ufl.TestFunction(self.W),)
+        names = [f.name for f in model.fields]
+        fields = dict(zip(names, current))
+        previous_fields = dict(zip(names, previous))
+
+        # internal variables: stored between steps, identical at both levels during a step
+        self.internal = []
+        for phase in model.phases:
+            for var in phase.internal:
+                if var.name not in model.active_internal:
+                    continue
+                f = fem.function(fem.dg_space(domain, var.degree), var.name)
+                f.x.array[:] = var.initial
+                fields[var.name] = previous_fields[var.name] = f
+                self.internal.append((phase, var, f))
+
+        self.state = State(fields=fields, previous_fields=previous_fields, laws=model.laws,
+                           tests=dict(zip(names, tests)), measures=self.measures)
+        residual = 0
+        for phase in model.phases:
+            for term in phase.terms:
+                who = f"a term of equation {term.equation!r} in phase {phase.name!r}"
+                present = tuple(n for n in term.optional if n in model.laws)
+                residual += term.build(self.state.restricted(term.requires + present, who))
+
+        # time-dependent values: one constant per condition, updated by set_time
+        self._values: list[tuple[Any, Callable[[float], float]]] = []
+        for spec in model.natural:
+            g = fem.constant(domain, spec.value(model.scenario.time["start"]))
+            self._values.append((g, spec.value))
+            residual += spec.condition.build(self.state.restricted((), f"condition {spec.condition.name!r}"),
+                                             g, self.measures.ds(spec.region.name))
+        self.bcs = []
+        for spec in model.dirichlet:
+            g = fem.constant(domain, spec.value(model.scenario.time["start"]))
+            self._values.append((g, spec.value))
+            V = fem.subspace(self.W, n, model.field_index(spec.field), spec.component)
+            facets = fem.facets_of(geometry.facet_tags, spec.region.tag)
+            self.bcs.append(fem.dirichlet(V, domain, facets, g))
+        self.residual = residual
+
+        # initial state
+        for i, f in enumerate(model.fields):
+            value = model.initial.get(f.name, 0.0)
+            if value:
+                fem.set_subfunction_constant(self.w, fem.subspace(self.W, n, i), value)
+        self.w.x.scatter_forward()
+        self.w_prev.x.array[:] = self.w.x.array
+
+        # post-step updates of internal variables, through scratch functions
+        self._updates = []
+        for phase, var, f in self.internal:
+            scratch = fem.function(f.function_space, var.name + "_new")
+            expr = var.update(self.state.restricted(var.requires, f"internal variable {var.name!r}"))
+            self._updates.append((fem.Interpolator(scratch, expr), scratch, f))
+
+        self._collapsed = [fem.collapse(fem.subspace(self.W, n, i)) for i in range(n)]
+        self._sub_dofs = [np.asarray(dofs) for _, dofs in self._collapsed]
+        self._mover = None
+        if model.scenario.geometry.motion == "updated":
+            i = next(i for i, f in enumerate(model.fields) if f.moves_mesh)
+            V_u, _ = fem.collapse(fem.subspace(self.W, n, i))
+            self._mover = (fem.MeshMover(domain, V_u), self._sub_dofs[i])
+        s = model.scenario.solver
+        reuse = fem.Reuse(REUSE[s["preset"]], s["max_linear_iterations"], s["refactor_newton"],
+                          s["refactor_dt_ratio"])
+        splits = self._splits() if solver_options.get("pc_type") == "fieldsplit" else ()
+        self.solver = fem.NewtonSolver(residual, self.w, self.bcs, solver_options, self._sub_dofs,
+                                       rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
+                                       max_iterations=s["max_iterations"],
+                                       force_iteration=s["force_iteration"], reuse=reuse,
+                                       splits=splits, divergence=s["divergence"])
+        self._w_older = None          # the state before the previous one (for extrapolation)
+        self._dt_prev: float | None = None
+        self._scale = np.zeros(n)     # largest norm of each field so far (error estimate)
+
+    def _splits(self) -> tuple:
+        """Fieldsplit blocks: ``u`` = the vector fields (with the node coordinates of their
+        dofs, for the rigid-body near-nullspace), ``p`` = the scalar fields."""
+        gdim = self.measures.gdim
+        vec, scal, coords, comps = [], [], [], []
+        for i, f in enumerate(self.model.fields):
+            if f.shape == VECTOR:
+                V, _ = self.field_function(f.name)
+                dofs = self._sub_dofs[i]
+                x, c = fem.dof_coordinates(V, gdim)
+                vec.append(dofs)
+                coords.append(x[: len(dofs)])
+                comps.append(c[: len(dofs)])
+            else:
+                scal.append(self._sub_dofs[i])
+        if not vec or not scal:
+            raise PluginError("the fieldsplit preset needs a vector field (displacement) and at least "
+                              f"one scalar field; this model has {[f.name for f in self.model.fields]}")
+        return (fem.Split("u", np.concatenate(vec), np.concatenate(coords), np.concatenate(comps)),
+                fem.Split("p", np.sort(np.concatenate(scal))))
+
+    # ------------------------------------------------------------------ quantities
+    def output(self, name: str):
+        """The phase :class:`Output` named ``name`` (None for a field or internal variable)."""
+        return next((o for phase in self.model.phases for o in phase.outputs if o.name == name), None)
+
+    def quantity(self, name: str):
+        """UFL expression of a probe/output quantity at the current state."""
+        out = self.output(name)
+        if out is not None:
+            return out.build(self.state.restricted(out.requires, f"output {name!r}"))
+        for f in self.model.fields:
+            if name == f.name:
+                return self.state.field(name)
+            if f.shape == VECTOR:
+                for i, c in enumerate(COMPONENTS[: self.measures.gdim]):
+                    if name == f"{f.name}_{c}":
+                        return self.state.field(f.name)[i]
+        return self.state.field(name)  # internal variable
+
+    def field_function(self, name: str):
+        """(collapsed space, dof map) of a field of the mixed space."""
+        return self._collapsed[self.model.field_index(name)]
+
+    # ------------------------------------------------------------------ stepping
+    def set_time(self, t: float, dt: float) -> None:
+        self.time.value = t
+        self.dt.value = dt
+        for constant, value in self._values:
+            constant.value = value(t)
+
+    def predict(self, dt: float, linear: bool) -> None:
+        """Set the initial guess of the step of length ``dt`` [s] and keep the linear
+        extrapolation w_n + Δt/Δt_prev·(w_n − w_{n−1}) of the previous steps for the error
+        estimate; the guess is that extrapolation if ``linear``, else w_n."""
+        self.solver.set_dt(dt)
+        if self._w_older is None:
+            self._predicted = None
+            self.w.x.array[:] = self.w_prev.x.array
+            return
+        r = dt / self._dt_prev
+        self._predicted = self.w_prev.x.array + r * (self.w_prev.x.array - self._w_older)
+        self.w.x.array[:] = self._predicted if linear else self.w_prev.x.array
+
+    def error_estimate(self) -> float | None:
+        """max over fields of |w_i − w_pred_i| / max_run |w_i| (None on the first step)."""
+        if self._predicted is None:
+            return None
+        a, p = self.w.x.array, self._predicted
+        owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
+        local = np.array([[np.dot(a[d] - p[d], a[d] - p[d]), np.dot(a[d], a[d])]
+                          for d in (d[d < owned] for d in self._sub_dofs)])
+        total = self.comm.allreduce(local)
+        self._scale = np.maximum(self._scale, np.sqrt(total[:, 1]))
+        diff = np.sqrt(total[:, 0])
+        ok = self._scale > 0
+        return float(np.max(diff[ok] / self._scale[ok], initial=0.0))
+
+    def restore(self) -> None:
+        """Undo a failed or rejected step: back to the last accepted state."""
+        self.w.x.array[:] = self.w_prev.x.array
+        self.solver.refresh()
+
+    def solve(self, step: int, t: float):
+        result = self.solver.solve()
+        bad = self._non_finite_fields()
+        if bad:
+            raise SolveError(f"step {step}, t = {t:g} s: non-finite values (NaN/inf) in field(s) "
+                             f"{', '.join(bad)} after {result.iterations} Newton iterations")
+        if not result.converged:
+            norms = dict(zip((f.name for f in self.model.fields), result.block_norms))
+            worst = max(norms, key=norms.get)
+            raise SolveError(f"step {step}, t = {t:g} s: Newton did not converge ({result.reason}) "
+                             f"after {result.iterations} iterations, residual {result.residual_norm:.3e}; "
+                             f"largest residual in the equation of field {worst!r} "
+                             f"({', '.join(f'{k}: {v:.2e}' for k, v in norms.items())})")
+        return result
+
+    def accept(self) -> None:
+        """Make the converged state the previous one; update internal variables."""
+        for interpolate, scratch, target in self._updates:
+            interpolate()
+            target.x.array[:] = scratch.x.array
+        if self._mover is not None:
+            mover, dofs = self._mover
+            mover.move(self.w.x.array[dofs], self.w_prev.x.array[dofs])
+        self._w_older = self.w_prev.x.array.copy()
+        self._dt_prev = float(self.dt.value)
+        self.w_prev.x.array[:] = self.w.x.array
+
+    # ------------------------------------------------------------------ checkpoints
+    OLDER = "@older"
+
+    def snapshot(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The state between two steps: (functions by name, JSON-able scalars).
+
+        Functions: each field at the last accepted step, the same at the step before
+        (``NAME@older``, for the extrapolation), the internal variables. With the mesh (moved,
+        if the geometry is updated) they define the continuation exactly.
+        """
+        functions: dict[str, Any] = {}
+        for f, (V, dofs) in zip(self.model.fields, self._collapsed):
+            for suffix, values in (("", self.w_prev.x.array), (self.OLDER, self._w_older)):
+                if values is not None:
+                    g = fem.function(V, f.name + suffix)
+                    g.x.array[:] = values[dofs]
+                    functions[f.name + suffix] = g
+        for _, var, g in self.internal:
+            functions[var.name] = g
+        scalars = {"dt_prev": self._dt_prev, "error_scale": [float(v) for v in self._scale],
+                   "convergence_reference": self.solver.convergence_reference,
+                   "older": self._w_older is not None}
+        return functions, scalars
+
+    def load(self, read, scalars: dict[str, Any]) -> None:
+        """Set the state from a snapshot; ``read(function, name)`` fills one function."""
+        arrays = [self.w_prev.x.array] + ([np.zeros_like(self.w_prev.x.array)] if scalars["older"] else [])
+        for f, (V, dofs) in zip(self.model.fields, self._collapsed):
+            g = fem.function(V)
+            for suffix, target in zip(("", self.OLDER), arrays):
+                read(g, f.name + suffix)
+                target[dofs] = g.x.array
+        for _, var, g in self.internal:
+            read(g, var.name)
+        self.w.x.array[:] = self.w_prev.x.array
+        self._w_older = arrays[1] if scalars["older"] else None
+        self._dt_prev = scalars["dt_prev"]
+        self._scale = np.asarray(scalars["error_scale"], dtype=float)
+        self.solver.restore_convergence_reference(scalars["convergence_reference"])
+
+    def _non_finite_fields(self) -> list[str]:
+        a = self.w.x.array
+        local = [not np.all(np.isfinite(a[dofs])) for dofs in self._sub_dofs]
+        flags = self.comm.allreduce(np.array(local, dtype=np.int32))
+        return [f.name for f, flag in zip(self.model.fields, flags) if flag]
+
+    def destroy(self) -> None:
+        self.solver.destroy()

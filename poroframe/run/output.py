@@ -1,0 +1,210 @@
+"""The results directory of one run.
+
+Layout: ``scenario.toml`` (as run), ``run.json`` (status, versions, statistics), ``run.log``,
+``probes.csv`` (``time`` in s, then one column per probe, one row per step), ``fields/*.bp``
+(VTX, readable by ParaView) and ``probes.png``.
+
+``run.json`` is written first with ``status = "running"`` and rewritten atomically at the end
+with ``completed``, ``failed`` or ``interrupted``; a killed run therefore never reads as a
+complete one. ``checkpoints/`` (see :mod:`poroframe.run.checkpoint`) holds the states a run can be
+resumed from; a resumed run continues the histories from its checkpoint, appends to ``run.log``,
+adds an entry to ``run.json``'s ``segments`` and writes its fields to ``fields/NAME.partK.bp``
+(K = 2, 3, … the segment), each part superseding the earlier ones from its first time on.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import os
+import shutil
+import socket
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from mpi4py import MPI
+
+from poroframe.errors import ScenarioError
+
+RUN_JSON = "run.json"
+
+
+def atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def check_out_dir(path: Path, comm: MPI.Comm = MPI.COMM_WORLD) -> None:
+    """Refuse a non-empty directory that is not a poroframe results directory (exit 2).
+
+    Collective: rank 0 looks, every rank gets the same answer (a rank that looked itself could
+    see another rank's half-made directory and leave the others waiting).
+    """
+    bad = None
+    if comm.rank == 0:
+        path = Path(path)
+        bad = path.exists() and (not path.is_dir() or (any(path.iterdir()) and not (path / RUN_JSON).exists()))
+    if comm.bcast(bad, root=0):
+        raise ScenarioError(str(path), "", "the results directory exists and is not a poroframe "
+                                           "results directory (no run.json); choose another --out")
+
+
+class ResultsDirectory:
+    """Files of one run; every write happens on rank 0 only."""
+
+    def __init__(self, path: Path, comm: MPI.Comm, info: Mapping[str, Any], scenario_text: str,
+                 resume: Mapping[str, Any] | None = None, previous: Mapping[str, Any] | None = None):
+        """A new results directory (an existing one is replaced), or with ``resume`` (the new
+        segment's description) and ``previous`` (its run.json) the existing one, continued."""
+        self.path, self.comm = Path(path), comm
+        self.root = comm.rank == 0
+        self._csv = self._writer = None
+        self._logs: dict[str, tuple] = {}
+        segment = dict(started=_now(), host=socket.gethostname(), pid=os.getpid(), ranks=comm.size)
+        error = None
+        if resume is None:
+            check_out_dir(self.path, comm)
+            self.info = dict(info, status="running", started=segment["started"], pid=os.getpid(),
+                             host=segment["host"], ranks=comm.size, segments=[dict(segment, from_step=0)])
+        else:
+            self.info = dict(previous)
+            self.info.update(info, status="running", pid=os.getpid(), host=segment["host"], ranks=comm.size)
+            self.info.setdefault("segments", []).append(dict(segment, **resume))
+            for key in ("message", "finished"):
+                self.info.pop(key, None)
+        if self.root:
+            try:
+                if resume is None:
+                    if self.path.exists():
+                        shutil.rmtree(self.path)
+                    (self.path / "fields").mkdir(parents=True)
+                    (self.path / "scenario.toml").write_text(scenario_text, encoding="utf-8")
+                elif (self.path / "scenario.toml").read_text(encoding="utf-8") != scenario_text:
+                    atomic_write(self.path / "scenario.toml", scenario_text)   # --set on resume
+                self.write_info()
+            except OSError as e:
+                error = f"cannot write the results directory {self.path}: {e}"
+        error = comm.bcast(error, root=0)
+        if error:
+            raise ScenarioError(str(self.path), "", error)
+
+    @property
+    def fields_dir(self) -> Path:
+        return self.path / "fields"
+
+    def write_info(self) -> None:
+        if self.root:
+            atomic_write(self.path / RUN_JSON, json.dumps(self.info, indent=2, default=str) + "\n")
+
+    def open_probes(self, names: Sequence[str], restore: Path | None = None) -> None:
+        """probes.csv, new; or ``restore``'s copy (a checkpoint's history), continued."""
+        if self.root:
+            self._csv = self._open("probes.csv", ["time", *names], restore)
+            self._writer = csv.writer(self._csv)
+
+    def _open(self, name: str, header: Sequence[str], restore: Path | None):
+        path = self.path / name
+        if restore is not None:
+            shutil.copyfile(restore, path.with_name(f".{name}.restore"))
+            os.replace(path.with_name(f".{name}.restore"), path)
+            return open(path, "a", newline="", encoding="utf-8")
+        f = open(path, "w", newline="", encoding="utf-8")
+        csv.writer(f).writerow(header)
+        f.flush()
+        return f
+
+    def probe_row(self, t: float, values: Sequence[float]) -> None:
+        if self.root:
+            self._writer.writerow([repr(float(t)), *("" if v is None else repr(float(v)) for v in values)])
+            self._csv.flush()
+
+    def open_log(self, name: str, header: Sequence[str], restore: Path | None = None) -> None:
+        """A CSV file NAME.csv with one row per call of :meth:`log_row` (e.g. the steps); with
+        ``restore``, that copy continued."""
+        if self.root:
+            f = self._open(f"{name}.csv", header, restore)
+            self._logs[name] = (f, csv.writer(f))
+
+    def log_row(self, name: str, values: Sequence) -> None:
+        if self.root:
+            f, writer = self._logs[name]
+            writer.writerow([repr(float(v)) if isinstance(v, float) else v for v in values])
+            f.flush()
+
+    def finish(self, status: str, message: str = "", **extra) -> None:
+        """Record the final status (on every rank; written by rank 0)."""
+        self.info.update(extra, status=status, message=message, finished=_now())
+        if self.root:
+            if self._csv:
+                self._csv.close()
+                self._csv = None
+            for f, _ in self._logs.values():
+                f.close()
+            self._logs.clear()
+            self.write_info()
+
+
+def read_info(path: Path) -> dict:
+    """run.json of the results directory ``path`` (ScenarioError if there is none)."""
+    try:
+        return json.loads((Path(path) / RUN_JSON).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise ScenarioError(str(Path(path) / RUN_JSON), "", f"not a readable poroframe results "
+                            f"directory: {e}") from None
+
+
+def read_csv(csv_path: Path):
+    """(header, rows × columns array) of a probes.csv."""
+    import numpy as np
+
+    with open(csv_path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+    return header, np.atleast_2d(np.genfromtxt(csv_path, delimiter=",", skip_header=1))
+
+
+def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, title: str) -> None:
+    """One panel per probe against time [s]; one line per entry of ``series`` (label ->
+    (header, data) as read by :func:`read_csv`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not series:
+        return
+    header = next(iter(series.values()))[0]
+    n = len(header) - 1
+    if n < 1:
+        return
+    cols = min(n, 3)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.1 * rows), squeeze=False)
+    for i, name in enumerate(header[1:]):
+        ax = axes[i // cols][i % cols]
+        for label, (_, data) in series.items():
+            ax.plot(data[:, 0], data[:, i + 1], lw=1.4, label=label or None)
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    if len(series) > 1:
+        axes[0][0].legend(fontsize=8)
+    for j in range(n, rows * cols):
+        axes[j // cols][j % cols].axis("off")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+
+
+def plot_probes(csv_path: Path, png_path: Path, title: str) -> None:
+    """The probes of one run."""
+    plot_series({"": read_csv(csv_path)}, png_path, title)
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")

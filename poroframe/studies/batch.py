@@ -1,0 +1,84 @@
+"""Independent runs of one scenario at many points (sensitivity samples, calibration evaluations).
+
+Each point is a results directory whose ``run.json`` status says whether it ended; a run that was
+killed half-way has none and is started again. A point runs as a ``poroframe run`` subprocess
+(``ranks`` MPI ranks) or, with ``in_process``, in this process (no start-up cost, one at a time).
+A point that fails (a failed solve, values the scenario refuses) is recorded as ``failed`` with the
+message, never raised: the caller decides what a failed point means for its estimator.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from poroframe.core import scenario as sc
+from poroframe.errors import PoroframeError
+
+
+def status_of(run_dir: Path) -> str | None:
+    """``completed``, ``failed``, ``interrupted``… from ``run.json``; None if it never ended."""
+    try:
+        return json.loads((Path(run_dir) / "run.json").read_text())["status"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def message_of(run_dir: Path) -> str:
+    try:
+        info = json.loads((Path(run_dir) / "run.json").read_text())
+    except (OSError, ValueError):
+        return ""
+    return str(info.get("message") or info.get("failure") or "")
+
+
+def wall_of(run_dir: Path) -> float:
+    """The run's own wall time [s] from ``run.json`` (0 if it never ended)."""
+    try:
+        return float(json.loads((Path(run_dir) / "run.json").read_text())["statistics"]["wall_time_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0.0
+
+
+def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process: bool = False,
+              ranks: int = 1, registry=None) -> str:
+    """Run ``scenario`` with ``--set`` values ``sets`` into ``run_dir`` unless it already ended
+    (completed or failed); its final status."""
+    run_dir = Path(run_dir)
+    status = status_of(run_dir)
+    if status in ("completed", "failed"):
+        return status
+    if run_dir.exists():
+        shutil.rmtree(run_dir)          # killed half-way: start it again
+    if in_process:
+        from poroframe.core.plugin import load_registry
+        from poroframe.run import run
+
+        registry = registry or load_registry()
+        try:
+            run(sc.load(scenario, registry, list(sets)), registry, run_dir, quiet=True)
+        except PoroframeError as e:     # bad values for this point, or a failed solve: recorded
+            _record_failure(run_dir, str(e))
+    else:
+        cmd = [sys.executable, "-m", "poroframe.cli", "run", str(scenario), "--out", str(run_dir), "--quiet"]
+        for s in sets:
+            cmd += ["--set", s]
+        if ranks > 1:
+            cmd = ["mpirun", "-n", str(ranks), *cmd]
+        log_path = run_dir.with_name(run_dir.name + ".log")
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(log_path, "w") as log:
+            code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
+        if code != 0:                   # refused before it started (exit 2), or killed
+            _record_failure(run_dir, log_path.read_text()[-2000:])
+    return status_of(run_dir) or "failed"
+
+
+def _record_failure(run_dir: Path, message: str) -> None:
+    if status_of(run_dir) is None:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "run.json").write_text(json.dumps({"status": "failed", "message": message}))

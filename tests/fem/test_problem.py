@@ -1,0 +1,51 @@
+"""The discrete problem (poroframe.fem.problem): updated geometry, internal variables made on demand."""
+
+import numpy as np
+import pytest
+from dolfinx import fem
+from mpi4py import MPI
+
+from poroframe.core import scenario as sc
+from poroframe.core.model import prepare
+from poroframe.core.plugin import load_registry
+from poroframe.fem.problem import Problem
+from poroframe.run import petsc_options
+from tests.helpers import SCENARIOS
+
+MONO = SCENARIOS / "column_monophasic.toml"
+
+
+def build(sets):
+    registry = load_registry()
+    s = sc.load(MONO, registry, ["geometry.cells_y=4"] + sets)
+    model = prepare(s, registry)
+    geometry = registry.geometries["column"].build(MPI.COMM_WORLD, s.geometry.parameters)
+    return model, geometry, Problem(model, geometry, petsc_options(s))
+
+
+@pytest.mark.parametrize("motion", ["updated", "fixed"])
+def test_mesh_moves_by_the_displacement_increment_only_when_updated(motion):
+    model, geometry, problem = build([f'geometry.motion="{motion}"'])
+    x0 = geometry.mesh.geometry.x.copy()
+    V, dofs = problem.field_function("u")
+    f = fem.Function(V)
+    f.interpolate(lambda x: np.vstack([1e-7 * x[1] / 1e-4, 2e-7 * x[0] / 2e-5]))  # linear: exact at nodes
+    problem.w.x.array[dofs] = f.x.array
+    problem.accept()
+    expected = x0.copy()
+    if motion == "updated":
+        expected[:, 0] += 1e-7 * x0[:, 1] / 1e-4
+        expected[:, 1] += 2e-7 * x0[:, 0] / 2e-5
+    np.testing.assert_allclose(geometry.mesh.geometry.x, expected, rtol=0, atol=1e-18)
+    problem.accept()  # no new increment: no further motion
+    np.testing.assert_allclose(geometry.mesh.geometry.x, expected, rtol=0, atol=1e-18)
+    problem.destroy()
+
+
+def test_porosity_exists_only_when_the_run_uses_it():
+    model, _, problem = build(["output.fields=[\"u\"]", "probes.eps_l_bottom.quantity=\"p_l\""])
+    assert "eps" not in model.active_internal and problem.internal == []
+    problem.destroy()
+    model, _, problem = build([])       # eps_l_bottom probes ε^l = (1 − S_c)·ε
+    assert model.active_internal == {"eps"} and [v.name for _, v, _ in problem.internal] == ["eps"]
+    problem.destroy()

@@ -1,0 +1,381 @@
+"""Calibration (poroframe.studies.calibration): a synthetic-data round trip on the coarse phalanx, the
+uncertainty algebra on a linear model, resumption, and bad calibration files (exit 2)."""
+
+import csv
+import math
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from poroframe.studies import calibration
+from poroframe.errors import ScenarioError
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
+DATA = ROOT / "data" / "ldf"
+# the coarse phalanx (2/4/6 mm elements, Δt = 2 s: ~4 s a run), first load cycle up to 110 s.
+# E and L_l are separately identifiable there (their Jacobian columns at 50° apart); E and alpha
+# are not (cos = −0.9996: the ischaemia level depends on both, in one combination).
+COARSE = ["geometry.size_probe=2e-3", "geometry.size_inlet=4e-3", "geometry.size_far=6e-3",
+          "time.end=115.0", "time.dt=2.0", "output.every=0", "output.plot=false", "output.fields=[]",
+          "checkpoint.every_steps=0"]
+TRUTH = {"E": 2.0e5, "L_l": 1.0e-14}
+
+
+def write_recordings(folder: Path, t: np.ndarray, pct: np.ndarray, noise: float, copies: int, seed: int) -> None:
+    """A folder of LDF recordings in the format of data/ldf: ``copies`` noisy copies of
+    the curve (t ≥ 0) after a 10 s basal period at 100 %."""
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True)
+    grid = np.arange(-10.0, t[-1] + 1e-9, 0.5)
+    clean = np.where(grid < 0, 100.0, np.interp(grid, t, pct))
+    with open(folder / "index.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["subject", "sex", "day", "session", "file", "baseline_pu", "n_samples", "t_start_s", "t_end_s"])
+        for k in range(copies):
+            name = f"subject900_day1_session{k + 1}.csv"
+            w.writerow(["900", "M", 1, k + 1, name, 20.0, len(grid), grid[0], grid[-1]])
+            y = clean + rng.normal(0.0, noise, len(grid))
+            with open(folder / name, "w", newline="") as g:
+                h = csv.writer(g)
+                h.writerow(["time_s", "ldf_pu", "ldf_pct_baseline", "temperature_c"])
+                for row in zip(grid, 0.2 * y, y, np.full(len(grid), 30.0)):
+                    h.writerow([repr(float(v)) for v in row])
+
+
+def write_calibration(path: Path, data: Path, extra: str = "", optimiser: str = "least_squares") -> Path:
+    sets = ", ".join(f'"{s}"' for s in COARSE)
+    path.write_text(f"""
+[calibration]
+name = "roundtrip"
+scenario = "{SCENARIO}"
+data = "{data}"
+subjects = ["900"]
+set = [{sets}]
+optimiser = "{optimiser}"
+tolerance = 1e-3
+jobs = 0
+{extra}
+[parameters.E]
+key = "phases.solid.E"
+minimum = 5e4
+maximum = 1e6
+initial = 2.3e5
+[parameters.L_l]
+key = "phases.interstitial_fluid.permeability"
+minimum = 1e-15
+maximum = 1e-13
+initial = 1.6e-14
+log = true
+[parameters.alpha]
+key = "phases.vascular.exponent"
+minimum = 2.0
+maximum = 6.0
+fixed = true
+""")
+    return path
+
+
+@pytest.fixture(scope="module")
+def roundtrip(tmp_path_factory):
+    """Data from known E and L_l (+ noise); calibrate from elsewhere."""
+    from poroframe.studies.batch import run_point
+
+    tmp = tmp_path_factory.mktemp("calibration")
+    sets = COARSE + [f"phases.solid.E={TRUTH['E']!r}", f"phases.interstitial_fluid.permeability={TRUTH['L_l']!r}"]
+    assert run_point(SCENARIO, sets, tmp / "truth", in_process=True) == "completed"
+    t, y = calibration.simulated(tmp / "truth", "ldf_pct")
+    write_recordings(tmp / "data", t, y, noise=3.0, copies=4, seed=7)
+    path = write_calibration(tmp / "cal.toml", tmp / "data")
+    summary = calibration.execute(path, tmp / "out", quiet=True)
+    return tmp, summary
+
+
+def test_roundtrip_recovers_the_parameters_within_their_uncertainty(roundtrip):
+    tmp, summary = roundtrip
+    rows = {p["parameter"]: p for p in summary["parameters"]}
+    for name, truth in TRUTH.items():
+        p = rows[name]
+        assert p["fitted"] and p["determined"], p
+        assert p["ci95_low"] <= truth <= p["ci95_high"], (name, truth, p)
+        assert abs(p["value"] - truth) / truth < 0.25, p         # and close, not just within a wide band
+        assert p["ci95_high"] / p["ci95_low"] < 2.0, p           # a band that says something
+    # the fitted curve sits in the noise: the median of 4 copies of σ = 3 noise has σ ≈ 2.3
+    fit = next(m for m in summary["metrics"] if m["model"] == "fit")
+    initial = next(m for m in summary["metrics"] if m["model"] == "initial")
+    assert fit["rmse_pct_points"] < 3.0 < initial["rmse_pct_points"]
+    # alpha is fixed; the identifiability report still covers it, and finds it collinear with E
+    assert not rows["alpha"]["fitted"] and rows["alpha"]["curve_rms_change_over_range_pct_points"] > 10.0
+    corr = summary["identifiability"]["correlation_all"]
+    assert abs(corr["E"]["alpha"]) > 0.98 and abs(corr["E"]["L_l"]) < 0.9
+    assert rows["E"]["se_if_fitted_with_all"] > 5 * rows["E"]["se"]      # freeing alpha would blur E
+
+
+def test_roundtrip_outputs(roundtrip):
+    tmp, summary = roundtrip
+    out = tmp / "out"
+    for name in ("parameters.csv", "fit_metrics.csv", "evaluations.csv", "fit.json", "fit.png", "fitted.toml"):
+        assert (out / name).is_file(), name
+    from poroframe.core import scenario as sc
+    from poroframe.core.plugin import load_registry
+
+    fitted = sc.load(out / "fitted.toml", load_registry())
+    rows = {p["parameter"]: p for p in summary["parameters"]}
+    assert fitted.raw["phases"]["solid"]["E"] == pytest.approx(rows["E"]["value"], rel=1e-12)
+    assert fitted.raw["phases"]["interstitial_fluid"]["permeability"] == pytest.approx(rows["L_l"]["value"], rel=1e-12)
+    assert summary["failed_evaluations"] == 0
+    assert summary["residuals"]["n"] == len(np.arange(0.0, 110.0 + 1e-9, 0.5))
+
+
+def test_roundtrip_resumes_without_running_again(roundtrip):
+    """A second call replays every evaluation from disk: no new run, the same answer."""
+    tmp, summary = roundtrip
+    before = sorted(p.name for p in (tmp / "out" / "evals").iterdir())
+    again = calibration.execute(tmp / "cal.toml", tmp / "out", quiet=True)
+    assert sorted(p.name for p in (tmp / "out" / "evals").iterdir()) == before
+    assert again["objective_rms_pct_points"] == summary["objective_rms_pct_points"]
+    assert [p["value"] for p in again["parameters"]] == [p["value"] for p in summary["parameters"]]
+
+
+def test_killed_evaluation_is_run_again(roundtrip, tmp_path):
+    """An evaluation without a final status (killed) is run again; finished ones are not."""
+    import shutil
+
+    tmp, summary = roundtrip
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out)
+    victim = out / "evals" / "00001"
+    info = json.loads((victim / "run.json").read_text())
+    (victim / "run.json").unlink()                     # as if killed before it ended
+    again = calibration.execute(tmp / "cal.toml", out, quiet=True)
+    assert json.loads((victim / "run.json").read_text())["status"] == info["status"] == "completed"
+    assert again["objective_rms_pct_points"] == pytest.approx(summary["objective_rms_pct_points"], rel=1e-9)
+
+
+def test_another_calibration_in_the_same_directory_is_refused(roundtrip, tmp_path):
+    tmp, _ = roundtrip
+    path = write_calibration(tmp_path / "other.toml", tmp / "data")
+    path.write_text(path.read_text().replace("maximum = 6.0", "maximum = 7.0"))
+    with pytest.raises(ScenarioError, match="another calibration"):
+        calibration.execute(path, tmp / "out", quiet=True)
+
+
+def test_uncertainty_of_a_linear_model_is_the_textbook_one():
+    """For r = J θ + e with white e, the covariance is s² (JᵀJ)⁻¹ (no correlation inflation)."""
+    rng = np.random.default_rng(3)
+    n = 400
+    J = np.column_stack([np.linspace(0, 1, n), np.sin(np.linspace(0, 7, n))])
+    e = rng.normal(0, 1.0, n)
+    cal = _cal_two_params()
+    u = calibration.uncertainty(cal, e, J, [0, 1])           # spans are 1: z = θ
+    s2 = e @ e / (n - 2)
+    inflation = (1 + u["rho_lag1"]) / (1 - u["rho_lag1"])
+    assert u["rho_lag1"] < 0.15
+    np.testing.assert_allclose(u["cov"], s2 * inflation * np.linalg.inv(J.T @ J), rtol=1e-10)
+    # strongly correlated residuals inflate it by (1 + ρ)/(1 − ρ)
+    ar = np.zeros(n)
+    for k in range(1, n):
+        ar[k] = 0.9 * ar[k - 1] + e[k]
+    v = calibration.uncertainty(cal, ar, J, [0, 1])
+    assert v["rho_lag1"] > 0.8 and v["n_effective"] < 0.15 * n
+
+
+def test_flat_direction_is_reported():
+    """Two parameters that move the curve the same way: one flat direction, correlation ≈ −1."""
+    n = 200
+    col = np.linspace(0, 1, n) ** 2
+    J = np.column_stack([col, col * (1 + 1e-9)])
+    u = calibration.uncertainty(_cal_two_params(), np.random.default_rng(1).normal(0, 1, n), J, [0, 1])
+    sv = u["singular_values_pct_per_range"]
+    assert sv[1] < 1e-6 * sv[0]
+    assert not np.all(np.isfinite(u["se"])) or np.all(u["se"] > 1e3)
+
+
+def _cal_two_params():
+    params = tuple({"name": n, "key": f"k.{n}", "minimum": 0.0, "maximum": 1.0, "initial": 0.5, "log": False,
+                    "fixed": False} for n in ("a", "b"))
+    return calibration.Calibration(Path("x.toml"), {}, SCENARIO, (), DATA, (), (), params)
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("text, key", [
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\n", "parameters"),
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='/nowhere'\n[parameters.E]\nkey='phases.solid.E'\nminimum=1.0\nmaximum=2.0\n",
+     "calibration.data"),
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\noptimiser='newton'\n[parameters.E]\nkey='phases.solid.E'\nminimum=1.0\nmaximum=2.0\n",
+     "calibration.optimiser"),
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\n[parameters.E]\nkey='phases.solid.E'\nminimum=1e6\nmaximum=2e6\n",
+     "parameters.E"),
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\n[parameters.L]\nkey='phases.vascular.permeability'\nminimum=0.0\nmaximum=1.0\nlog=true\n",
+     "parameters.L"),
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\nsubjects=['999']\n[parameters.E]\nkey='phases.solid.E'\nminimum=1e4\nmaximum=1e6\n",
+     "calibration.subjects"),
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\n[parameters.E]\nkey='phases.solid.E'\nminimum=1e4\nmaximum=1e6\nfixed=true\n",
+     "parameters"),
+    ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\nbogus=1\n[parameters.E]\nkey='phases.solid.E'\nminimum=1e4\nmaximum=1e6\n",
+     "calibration"),                        # the message names the key and the allowed ones
+])
+def test_bad_calibration_files_are_refused_naming_file_and_key(tmp_path, text, key):
+    path = tmp_path / "bad.toml"
+    path.write_text(text.format(s=SCENARIO, d=DATA))
+    with pytest.raises(ScenarioError) as e:
+        calibration.load(path)
+    assert e.value.where.startswith(key) and str(path) in e.value.source
+
+
+def test_bad_calibration_file_exits_2_with_nothing_written(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "bad.toml"
+    path.write_text(f"[calibration]\nname='x'\nscenario='{SCENARIO}'\ndata='{DATA}'\noptimiser='newton'\n"
+                    "[parameters.E]\nkey='phases.solid.E'\nminimum=1.0\nmaximum=2.0\n")
+    r = subprocess.run([sys.executable, "-m", "poroframe.cli", "calibrate", str(path), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "calibration.optimiser" in r.stderr and str(path) in r.stderr
+    assert "least_squares" in r.stderr                    # what is allowed
+    assert not (tmp_path / "o").exists()                  # nothing half-written
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason="needs data/ldf")
+@pytest.mark.parametrize("path", sorted((ROOT / "scenarios" / "calibrations").glob("*.toml")), ids=lambda p: p.name)
+def test_shipped_calibrations_load_and_build_their_target(path):
+    cal = calibration.load(path)
+    tg = calibration.target(cal)
+    assert tg.recordings >= 4 and len(tg.t) > 100 and np.all(tg.q25 <= tg.median) and np.all(tg.median <= tg.q75)
+    assert set(tg.levels) >= {"ischaemia 1", "hyperaemia 1"}
+
+
+def test_coordinates_round_trip_with_log_parameters():
+    params = ({"name": "E", "key": "a.E", "minimum": 5e4, "maximum": 1e6, "initial": 2e5, "log": False, "fixed": False},
+              {"name": "L", "key": "a.L", "minimum": 1e-15, "maximum": 1e-13, "initial": 1e-14, "log": True, "fixed": False})
+    cal = calibration.Calibration(Path("x.toml"), {}, SCENARIO, (), DATA, (), (), params)
+    z = calibration.to_z(cal, [2e5, 1e-14])
+    np.testing.assert_allclose(z, [(2e5 - 5e4) / 9.5e5, 0.5], rtol=1e-12)
+    np.testing.assert_allclose(calibration.to_values(cal, z), [2e5, 1e-14], rtol=1e-12)
+
+
+def test_fix_from_a_sensitivity_table(tmp_path):
+    (tmp_path / "indices.csv").write_text("parameter,S1,ST\nE,0.5,0.6\nL_b,0.001,0.003\n")
+    path = tmp_path / "cal.toml"
+    path.write_text(f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{DATA}"
+fix_from = "indices.csv"\nfix_index = "ST"\nfix_below = 0.01
+[parameters.E]\nkey = "phases.solid.E"\nminimum = 5e4\nmaximum = 1e6
+[parameters.L_b]\nkey = "phases.vascular.permeability"\nminimum = 1e-10\nmaximum = 1e-8\nlog = true
+""")
+    cal = calibration.load(path)
+    assert [p["fixed"] for p in cal.parameters] == [False, True]
+    assert "ST = 0.003" in cal.parameters[1]["fixed_by"] and cal.free == (0,)
+    assert cal.parameters[1]["initial"] == 1e-9                      # the scenario's value
+
+
+def test_metrics_against_the_corridor():
+    t = np.arange(0.0, 800.0, 0.5)
+    med = 100 + 10 * np.sin(t / 30)
+    tg = calibration.Target("x", 4, t, med, med - 5, med + 5, {"ischaemia 1": 40.0})
+    m = calibration.metrics(t, med + 2.0, tg, np.ones_like(t))
+    assert m["rmse_pct_points"] == pytest.approx(2.0) and m["fraction_in_iqr"] == 1.0
+    m = calibration.metrics(t, med + 6.0, tg, np.ones_like(t))
+    assert m["fraction_in_iqr"] == 0.0
+    from poroframe_ldf import experiment
+
+    assert m["ischaemia_1_error_pct_points"] == pytest.approx(experiment.ischaemia(t, med + 6.0, 0) - 40.0)
+
+
+def test_fix_from_picks_one_method_of_the_benchmark_table(tmp_path):
+    (tmp_path / "s.csv").write_text("method,parameter,S1,ST_pce\nstudy,E,0.1,\nstudy,L_l,0.011,\n"
+                                    "saltelli,E,0.6,0.7\nsaltelli,L_l,0.14,0.16\n")
+    path = tmp_path / "cal.toml"
+    body = f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{DATA}"\nfix_from = "s.csv"
+fix_index = "INDEX"\nfix_below = 0.02
+[parameters.E]\nkey = "phases.solid.E"\nminimum = 5e4\nmaximum = 1e6
+[parameters.L_l]\nkey = "phases.interstitial_fluid.permeability"\nminimum = 1e-15\nmaximum = 1e-13\nlog = true
+"""
+    path.write_text(body.replace("INDEX", "study:S1"))
+    assert [p["fixed"] for p in calibration.load(path).parameters] == [False, True]
+    path.write_text(body.replace("INDEX", "saltelli:ST_pce"))
+    assert [p["fixed"] for p in calibration.load(path).parameters] == [False, False]
+    path.write_text(body.replace("INDEX", "morris:mu_star"))
+    with pytest.raises(ScenarioError, match="mu_star"):
+        calibration.load(path)
+
+
+# ----------------------------------------------------------------------------- global optimisers
+def wave_plugin():
+    """A test-only phase whose ``ldf_pct`` output is y(t) = 100 + 40 sin(2π(1 + 4a) t/100) + 30 b:
+    fitting the frequency a is the classic multimodal least-squares problem."""
+    from poroframe.core.parameter import Parameter as P
+    from poroframe.core.phase import Output
+    from tests.helpers import output_phase_plugin
+
+    params = (P("a", "-", 0.5, "frequency parameter", float, 0.0, 1.0), P("b", "-", 0.5, "offset", float, 0.0, 1.0))
+
+    def outputs(p):
+        import ufl
+
+        def ldf(s):
+            t = s.measures.time
+            return 100 + 40 * ufl.sin(2 * math.pi * (1 + 4 * p["a"]) * t / 100) + 30 * p["b"]
+
+        return (Output("wave", ldf, "%", "y(t)"),)
+
+    return output_phase_plugin("wave", "a multimodal test curve (test only)", params, outputs)
+
+
+WAVE = """
+[metadata]
+name = "wave"
+[geometry]
+kind = "column"
+height = 1.0
+width = 1.0
+cells_x = 1
+cells_y = 1
+[phases.wave]
+[time]
+dt = 5.0
+end = 100.0
+[probes.ldf_pct]
+quantity = "wave"
+[output]
+fields = []
+plot = false
+"""
+
+
+@pytest.fixture(scope="module")
+def wave(tmp_path_factory):
+    from poroframe.core.plugin import load_registry
+
+    tmp = tmp_path_factory.mktemp("wave")
+    (tmp / "wave.toml").write_text(WAVE)
+    t = np.arange(0.0, 100.0 + 1e-9, 5.0)         # at the model's steps: both interpolate alike
+    write_recordings(tmp / "data", t, 100 + 40 * np.sin(2 * math.pi * (1 + 4 * 0.7) * t / 100) + 30 * 0.3,
+                     noise=0.0, copies=4, seed=1)
+    return tmp, load_registry([wave_plugin()])
+
+
+def _wave_calibration(tmp, optimiser, extra=""):
+    path = tmp / f"{optimiser}.toml"
+    path.write_text(f"""[calibration]\nname = "w"\nscenario = "wave.toml"\ndata = "data"\nsubjects = ["900"]
+optimiser = "{optimiser}"\njobs = 0\ntolerance = 1e-6\nmax_iterations = 10\nseed = 2\n{extra}
+[parameters.a]\nkey = "phases.wave.a"\nminimum = 0.0\nmaximum = 1.0\ninitial = 0.1
+[parameters.b]\nkey = "phases.wave.b"\nminimum = 0.0\nmaximum = 1.0\ninitial = 0.5
+""")
+    return path
+
+
+@pytest.mark.parametrize("optimiser, extra", [("multistart", "starts = 2"),
+                                              ("differential_evolution", "population = 3\ngenerations = 6")])
+def test_global_optimisers_find_the_global_minimum_that_least_squares_misses(wave, optimiser, extra):
+    tmp, registry = wave
+    local = calibration.execute(_wave_calibration(tmp, "least_squares"), tmp / "ls", registry=registry, quiet=True)
+    assert local["evaluations"] < 40
+    best = calibration.execute(_wave_calibration(tmp, optimiser, extra), tmp / optimiser, registry=registry, quiet=True)
+    a_local = next(p["value"] for p in local["parameters"] if p["parameter"] == "a")
+    a = {p["parameter"]: p["value"] for p in best["parameters"]}
+    assert local["objective_rms_pct_points"] > 5.0 and abs(a_local - 0.7) > 0.05     # a local minimum
+    assert best["objective_rms_pct_points"] < 0.05
+    assert a["a"] == pytest.approx(0.7, abs=1e-3) and a["b"] == pytest.approx(0.3, abs=1e-3)
