@@ -25,7 +25,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
-REFINED = ROOT.parent / "shared" / "data" / "meshes" / "phalanx_refined.msh"
+REFINED = ROOT / "data" / "meshes" / "phalanx_refined.msh"
 CHECKPOINT_LINE = re.compile(r"checkpoint checkpoints: step (\d+), t = \S+ s, ([\d.]+) MB in ([\d.]+) s")
 
 

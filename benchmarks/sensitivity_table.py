@@ -27,7 +27,7 @@ PUBLISHED_S2 = {"E:alpha": 50.9, "alpha:K": 38.9}                               
 
 
 def curve(run: Path, probe: str = "ldf_pct"):
-    from poroframe.output import read_csv
+    from poroframe.run.output import read_csv
 
     header, data = read_csv(run / "probes.csv")
     return data[:, 0], data[:, header.index(probe)]
