@@ -54,97 +54,144 @@ class Problem:
 
     def __init__(self, model: Model, geometry: Geometry, solver_options: dict):
         self.model, self.geometry = model, geometry
-        domain = geometry.mesh
-        self.comm = domain.comm
-        for name, region in model.regions.items():
-            if name not in geometry.regions:
+        self.comm = geometry.mesh.comm
+        self._n = len(model.fields)
+        self._check_regions()
+        self._make_measures()
+        fields, previous_fields, tests = self._make_spaces()
+        self.internal = self._make_internal()
+        for _, var, f in self.internal:      # identical at both time levels during a step
+            fields[var.name] = previous_fields[var.name] = f
+        self.state = State(fields=fields, previous_fields=previous_fields, laws=model.laws,
+                           tests=tests, measures=self.measures)
+        # time-dependent values: one constant per condition, updated by set_time
+        self._values: list[tuple[Any, Callable[[float], float]]] = []
+        self.residual = self._add_natural_conditions(self._phase_terms())
+        self.bcs = self._dirichlet_conditions()
+        self._set_initial_state()
+        self._updates = self._internal_updates()
+        self._collapsed = [fem.collapse(fem.subspace(self.W, self._n, i)) for i in range(self._n)]
+        self._sub_dofs = [np.asarray(dofs) for _, dofs in self._collapsed]
+        self._mover = self._make_mover()
+        self.solver = self._make_solver(solver_options)
+        self._w_older = None          # the state before the previous one (for extrapolation)
+        self._dt_prev: float | None = None
+        self._scale = np.zeros(self._n)   # largest norm of each field so far (error estimate)
+
+    # ------------------------------------------------------------------ building
+    def _check_regions(self) -> None:
+        """Every region the model announces must be tagged in the mesh."""
+        for name in self.model.regions:
+            if name not in self.geometry.regions:
                 raise PluginError(f"region {name!r} announced by the geometry is missing from its mesh")
-        q = model.scenario.discretisation["quadrature_degree"]
+
+    def _make_measures(self) -> None:
+        """The measures, the step's Δt [s] and time t [s] as constants, and what phases
+        integrate with (:class:`Measures`)."""
+        geometry, time = self.geometry, self.model.scenario.time
+        domain = geometry.mesh
+        q = self.model.scenario.discretisation["quadrature_degree"]
         dx, ds = fem.measures(domain, geometry.cell_tags, geometry.facet_tags, q)
-        self.dt = fem.constant(domain, model.scenario.time["dt"])
-        self.time = fem.constant(domain, model.scenario.time["start"])
+        self.dt = fem.constant(domain, time["dt"])
+        self.time = fem.constant(domain, time["start"])
         self.measures = Measures(domain, dx, ds, self.dt, self.time, ufl.SpatialCoordinate(domain),
                                  ufl.FacetNormal(domain), domain.geometry.dim, geometry.regions)
 
-        n = len(model.fields)
-        self.W = fem.mixed_space(domain, model.fields)
+    def _make_spaces(self) -> tuple[dict, dict, dict]:
+        """The mixed space ``W``, the current and previous states ``w``, ``w_prev``; returns the
+        fields at both time levels and the test functions, by field name."""
+        self.W = fem.mixed_space(self.geometry.mesh, self.model.fields)
         self.w, self.w_prev = fem.function(self.W, "state"), fem.function(self.W, "previous")
-        current, previous = fem.split(self.w, n), fem.split(self.w_prev, n)
-        tests = fem.split(ufl.TestFunction(self.W), n) if n > 1 else (ufl.TestFunction(self.W),)
-        names = [f.name for f in model.fields]
-        fields = dict(zip(names, current))
-        previous_fields = dict(zip(names, previous))
+        names = [f.name for f in self.model.fields]
+        current, previous = fem.split(self.w, self._n), fem.split(self.w_prev, self._n)
+        tests = fem.split(ufl.TestFunction(self.W), self._n)
+        return dict(zip(names, current)), dict(zip(names, previous)), dict(zip(names, tests))
 
-        # internal variables: stored between steps, identical at both levels during a step
-        self.internal = []
-        for phase in model.phases:
+    def _make_internal(self) -> list:
+        """(phase, variable, DG function) of each internal variable the run uses, set to its
+        initial value; stored between steps."""
+        internal = []
+        for phase in self.model.phases:
             for var in phase.internal:
-                if var.name not in model.active_internal:
+                if var.name not in self.model.active_internal:
                     continue
-                f = fem.function(fem.dg_space(domain, var.degree), var.name)
+                f = fem.function(fem.dg_space(self.geometry.mesh, var.degree), var.name)
                 f.x.array[:] = var.initial
-                fields[var.name] = previous_fields[var.name] = f
-                self.internal.append((phase, var, f))
+                internal.append((phase, var, f))
+        return internal
 
-        self.state = State(fields=fields, previous_fields=previous_fields, laws=model.laws,
-                           tests=dict(zip(names, tests)), measures=self.measures)
+    def _phase_terms(self):
+        """The sum of the terms of every phase (the residual without natural conditions)."""
         residual = 0
-        for phase in model.phases:
+        for phase in self.model.phases:
             for term in phase.terms:
                 who = f"a term of equation {term.equation!r} in phase {phase.name!r}"
-                present = tuple(n for n in term.optional if n in model.laws)
+                present = tuple(n for n in term.optional if n in self.model.laws)
                 residual += term.build(self.state.restricted(term.requires + present, who))
+        return residual
 
-        # time-dependent values: one constant per condition, updated by set_time
-        self._values: list[tuple[Any, Callable[[float], float]]] = []
-        for spec in model.natural:
-            g = fem.constant(domain, spec.value(model.scenario.time["start"]))
-            self._values.append((g, spec.value))
+    def _time_constant(self, value: Callable[[float], float]):
+        """A constant holding ``value(t)``, set at the start time and updated by :meth:`set_time`."""
+        g = fem.constant(self.geometry.mesh, value(self.model.scenario.time["start"]))
+        self._values.append((g, value))
+        return g
+
+    def _add_natural_conditions(self, residual):
+        """``residual`` plus the natural (Neumann) conditions' terms on their boundary regions."""
+        for spec in self.model.natural:
+            g = self._time_constant(spec.value)
             residual += spec.condition.build(self.state.restricted((), f"condition {spec.condition.name!r}"),
                                              g, self.measures.ds(spec.region.name))
-        self.bcs = []
-        for spec in model.dirichlet:
-            g = fem.constant(domain, spec.value(model.scenario.time["start"]))
-            self._values.append((g, spec.value))
-            V = fem.subspace(self.W, n, model.field_index(spec.field), spec.component)
-            facets = fem.facets_of(geometry.facet_tags, spec.region.tag)
-            self.bcs.append(fem.dirichlet(V, domain, facets, g))
-        self.residual = residual
+        return residual
 
-        # initial state
-        for i, f in enumerate(model.fields):
-            value = model.initial.get(f.name, 0.0)
+    def _dirichlet_conditions(self) -> list:
+        """One Dirichlet condition per (field, component, region) the scenario fixes."""
+        bcs = []
+        for spec in self.model.dirichlet:
+            g = self._time_constant(spec.value)
+            V = fem.subspace(self.W, self._n, self.model.field_index(spec.field), spec.component)
+            facets = fem.facets_of(self.geometry.facet_tags, spec.region.tag)
+            bcs.append(fem.dirichlet(V, self.geometry.mesh, facets, g))
+        return bcs
+
+    def _set_initial_state(self) -> None:
+        """Each field at its initial value (0 unless the scenario says otherwise), at both levels."""
+        for i, f in enumerate(self.model.fields):
+            value = self.model.initial.get(f.name, 0.0)
             if value:
-                fem.set_subfunction_constant(self.w, fem.subspace(self.W, n, i), value)
+                fem.set_subfunction_constant(self.w, fem.subspace(self.W, self._n, i), value)
         self.w.x.scatter_forward()
         self.w_prev.x.array[:] = self.w.x.array
 
-        # post-step updates of internal variables, through scratch functions
-        self._updates = []
+    def _internal_updates(self) -> list:
+        """(compiled interpolation, scratch function, target) of each internal variable's
+        post-step update, through a scratch function."""
+        updates = []
         for phase, var, f in self.internal:
             scratch = fem.function(f.function_space, var.name + "_new")
             expr = var.update(self.state.restricted(var.requires, f"internal variable {var.name!r}"))
-            self._updates.append((fem.Interpolator(scratch, expr), scratch, f))
+            updates.append((fem.Interpolator(scratch, expr), scratch, f))
+        return updates
 
-        self._collapsed = [fem.collapse(fem.subspace(self.W, n, i)) for i in range(n)]
-        self._sub_dofs = [np.asarray(dofs) for _, dofs in self._collapsed]
-        self._mover = None
-        if model.scenario.geometry.motion == "updated":
-            i = next(i for i, f in enumerate(model.fields) if f.moves_mesh)
-            V_u, _ = fem.collapse(fem.subspace(self.W, n, i))
-            self._mover = (fem.MeshMover(domain, V_u), self._sub_dofs[i])
-        s = model.scenario.solver
+    def _make_mover(self):
+        """(mesh mover, displacement dofs) for an updated geometry, else None."""
+        if self.model.scenario.geometry.motion != "updated":
+            return None
+        i = next(i for i, f in enumerate(self.model.fields) if f.moves_mesh)
+        V_u, _ = fem.collapse(fem.subspace(self.W, self._n, i))
+        return fem.MeshMover(self.geometry.mesh, V_u), self._sub_dofs[i]
+
+    def _make_solver(self, solver_options: dict):
+        """The Newton solver of the ``[solver]`` table with the PETSc ``solver_options``."""
+        s = self.model.scenario.solver
         reuse = fem.Reuse(REUSE[s["preset"]], s["max_linear_iterations"], s["refactor_newton"],
                           s["refactor_dt_ratio"])
         splits = self._splits() if solver_options.get("pc_type") == "fieldsplit" else ()
-        self.solver = fem.NewtonSolver(residual, self.w, self.bcs, solver_options, self._sub_dofs,
-                                       rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
-                                       max_iterations=s["max_iterations"],
-                                       force_iteration=s["force_iteration"], reuse=reuse,
-                                       splits=splits, divergence=s["divergence"])
-        self._w_older = None          # the state before the previous one (for extrapolation)
-        self._dt_prev: float | None = None
-        self._scale = np.zeros(n)     # largest norm of each field so far (error estimate)
+        return fem.NewtonSolver(self.residual, self.w, self.bcs, solver_options, self._sub_dofs,
+                                rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
+                                max_iterations=s["max_iterations"],
+                                force_iteration=s["force_iteration"], reuse=reuse,
+                                splits=splits, divergence=s["divergence"])
 
     def _splits(self) -> tuple:
         """Fieldsplit blocks: ``u`` = the vector fields (with the node coordinates of their

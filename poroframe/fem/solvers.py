@@ -30,7 +30,7 @@ before it counts as failed.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 PRESETS = ("direct", "lagged", "chord", "fieldsplit")
 
@@ -41,29 +41,50 @@ REUSE = {"direct": "none", "lagged": "preconditioner", "chord": "jacobian", "fie
 def petsc_options(solver: Mapping[str, Any], overrides: Mapping[str, Any] = {}) -> dict:
     """PETSc options (without prefix) of the validated ``[solver]`` table, then ``overrides``."""
     preset = solver["preset"]
+    if preset not in _LINEAR:  # validated by the scenario; here for a caller that builds the table itself
+        raise ValueError(f"unknown solver preset {preset!r}; allowed: {', '.join(PRESETS)}")
     options: dict[str, Any] = {
         "snes_type": "newtonls", "snes_linesearch_type": solver["line_search"],
         # convergence is decided block-wise by fem.NewtonSolver; SNES's own limit is a backstop
         "snes_max_it": solver["max_iterations"] + 1,
     }
-    lu = {"pc_type": "lu", "pc_factor_mat_solver_type": solver["linear_solver"]}
-    krylov = {"ksp_rtol": solver["linear_rtol"], "ksp_atol": 0.0, "ksp_pc_side": "right",
-              "ksp_max_it": 500, "ksp_gmres_restart": 150}
-    if preset in ("direct", "chord"):
-        options.update(ksp_type="preonly", **lu)
-    elif preset == "lagged":
-        options.update(ksp_type="gmres", **krylov, **lu)
-    elif preset == "fieldsplit":
-        options.update(ksp_type="fgmres", **krylov)
-        options.update({
-            "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur",
-            "pc_fieldsplit_schur_fact_type": "full", "pc_fieldsplit_schur_precondition": "selfp",
-            "fieldsplit_u_ksp_type": "gmres", "fieldsplit_u_ksp_rtol": 1e-6,
-            "fieldsplit_u_pc_type": "gamg", "fieldsplit_u_pc_gamg_threshold": 0.02,
-            "fieldsplit_p_ksp_type": "gmres", "fieldsplit_p_ksp_rtol": 1e-6,
-            "fieldsplit_p_pc_type": "hypre", "fieldsplit_p_pc_hypre_type": "boomeramg",
-        })
-    else:  # validated by the scenario; here for a caller that builds the table itself
-        raise ValueError(f"unknown solver preset {preset!r}; allowed: {', '.join(PRESETS)}")
+    options.update(_LINEAR[preset](solver))
     options.update(overrides)
     return options
+
+
+def _lu(solver: Mapping[str, Any]) -> dict:
+    return {"pc_type": "lu", "pc_factor_mat_solver_type": solver["linear_solver"]}
+
+
+def _krylov(solver: Mapping[str, Any]) -> dict:
+    return {"ksp_rtol": solver["linear_rtol"], "ksp_atol": 0.0, "ksp_pc_side": "right",
+            "ksp_max_it": 500, "ksp_gmres_restart": 150}
+
+
+def _direct(solver: Mapping[str, Any]) -> dict:
+    """One LU solve per linear system (direct and chord)."""
+    return {"ksp_type": "preonly", **_lu(solver)}
+
+
+def _lagged(solver: Mapping[str, Any]) -> dict:
+    """GMRES preconditioned by a (kept) LU factorisation."""
+    return {"ksp_type": "gmres", **_krylov(solver), **_lu(solver)}
+
+
+def _fieldsplit(solver: Mapping[str, Any]) -> dict:
+    """FGMRES with the full Schur-complement block preconditioner (see the module docstring)."""
+    return {
+        "ksp_type": "fgmres", **_krylov(solver),
+        "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur",
+        "pc_fieldsplit_schur_fact_type": "full", "pc_fieldsplit_schur_precondition": "selfp",
+        "fieldsplit_u_ksp_type": "gmres", "fieldsplit_u_ksp_rtol": 1e-6,
+        "fieldsplit_u_pc_type": "gamg", "fieldsplit_u_pc_gamg_threshold": 0.02,
+        "fieldsplit_p_ksp_type": "gmres", "fieldsplit_p_ksp_rtol": 1e-6,
+        "fieldsplit_p_pc_type": "hypre", "fieldsplit_p_pc_hypre_type": "boomeramg",
+    }
+
+
+# the linear-solver options of each preset
+_LINEAR: dict[str, Callable[[Mapping[str, Any]], dict]] = {
+    "direct": _direct, "lagged": _lagged, "chord": _direct, "fieldsplit": _fieldsplit}
