@@ -4,7 +4,7 @@ SCENARIO ?= $(firstword $(wildcard scenarios/oxygen_phalanx.toml) $(wildcard sce
 OUT      ?=
 PYTEST_ARGS ?=
 
-.PHONY: env run test test-mpi bench compare clean
+.PHONY: env run test test-mpi bench compare docs clean
 env:            ## build (once) and check the FEniCSx 0.9 environment
 	$(FENICSX) poroframe --version
 
@@ -22,5 +22,9 @@ compare:        ## the three phalanx sets (full protocol) against the in-vivo LD
 	$(FENICSX) poroframe experiment data/ldf --out results/experiment \
 	  --simulations results/phalanx_set1 results/phalanx_set2 results/phalanx_set3
 
+docs:           ## the documentation site (Sphinx + MyST) in docs/_build/html, warnings are errors
+	$(FENICSX) python3 -m sphinx -q -W --keep-going -b html docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
 clean:
-	rm -rf .fenicsx results benchmarks/results
+	rm -rf .fenicsx results docs/_build docs/_generated
