@@ -7,10 +7,11 @@ Layout: ``RESULTS/checkpoints/step-NNNNNNNN/`` holds
   updated geometry), the cell and facet tags, every field at the last accepted step and at the
   step before (``NAME@older``, for extrapolation and the error estimate), the internal variables;
 - ``probes.csv``, ``steps.csv``: the histories up to this step;
-- ``checkpoint.json``, written last: the time, Δt and time-stepper state, the Newton solver's
-  convergence references, the relative probes' reference values, the statistics, the output
-  schedule, the scenario's fingerprint, the versions of the plugins the scenario uses, and the
-  size and SHA-256 of every other file.
+- ``checkpoint.json``, written last: the time, the time-stepper state (step, rejected steps, next
+  Δt), the Newton solver's convergence references, the state of each observer of the time loop
+  (``observers``: the relative probes' reference values and the accumulated probes' sums, the
+  statistics and wall times), the scenario's fingerprint, the versions of the plugins the
+  scenario uses, and the size and SHA-256 of every other file.
 
 A checkpoint is written into ``checkpoints/.partial-NNNNNNNN``, synced to disk and renamed in one
 step; only then are older ones beyond ``keep`` removed. A checkpoint is good when its
@@ -44,7 +45,7 @@ from poroframe.errors import ScenarioError
 from poroframe.core.geometry import Geometry, Region
 from poroframe.core.scenario import dumps
 
-FORMAT = 1
+FORMAT = 2          # 2: the observers' states under "observers" (issue 16)
 DIRECTORY = "checkpoints"
 STATE = "state.bp"
 MANIFEST = "checkpoint.json"
