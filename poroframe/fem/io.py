@@ -17,6 +17,14 @@ from poroframe.fem.mesh import connect_facets
 CELL_TAGS, FACET_TAGS = "cell_tags", "facet_tags"
 
 
+def stored_name(name: str) -> str:
+    """The name a function is stored under in a checkpoint. adios4dolfinx 0.9 finds a stored
+    function by splitting its variable names at ``"_time"``, so a function named e.g.
+    ``hypoxia_time`` is written but never found again; underscores (and, to keep the map one to one,
+    dashes) are escaped: ``-`` -> ``-m``, ``_`` -> ``-u``."""
+    return name.replace("-", "-m").replace("_", "-u")
+
+
 class FieldWriter:
     """ParaView-readable VTX (ADIOS2 ``.bp``) files, one per output function, named
     ``NAME{suffix}.bp``."""
@@ -44,7 +52,7 @@ def write_checkpoint(path: Path, mesh, cell_tags, facet_tags, functions: Mapping
     adios4dolfinx.write_meshtags(path, mesh, cell_tags, engine="BP4", meshtag_name=CELL_TAGS)
     adios4dolfinx.write_meshtags(path, mesh, facet_tags, engine="BP4", meshtag_name=FACET_TAGS)
     for name, f in functions.items():
-        adios4dolfinx.write_function(path, f, engine="BP4", name=name)
+        adios4dolfinx.write_function(path, f, engine="BP4", name=stored_name(name))
 
 
 def read_checkpoint_mesh(path: Path, comm: MPI.Comm):
@@ -63,5 +71,5 @@ def read_checkpoint_function(path: Path, f, name: str) -> None:
     """Fill ``f`` (on a mesh read by :func:`read_checkpoint_mesh`) with function ``name``."""
     import adios4dolfinx
 
-    adios4dolfinx.read_function(path, f, engine="BP4", name=name)
+    adios4dolfinx.read_function(path, f, engine="BP4", name=stored_name(name))
     f.x.scatter_forward()

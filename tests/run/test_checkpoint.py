@@ -289,3 +289,25 @@ def test_a_checkpoint_is_good_only_if_every_file_matches(tmp_path):
     assert "checksum" in problem_with(d)
     data.unlink()
     assert "missing" in problem_with(d)
+
+
+def test_internal_variables_named_like_time_stamps_resume(tmp_path):
+    """The oxygen scene's internal variable ``hypoxia_time`` survives a checkpoint (adios4dolfinx
+    finds stored functions by splitting their names at ``_time``: before the names were escaped,
+    every resume of the main job failed with a KeyError)."""
+    sets = ["--set", "time.end=12", "--set", "checkpoint.every_steps=5", "--set", "output.fields=[]",
+            "--set", "output.plot=false", "--set", "output.slices={}"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert run_cli(["run", SCENARIOS / "oxygen_phalanx.toml", "--out", full, "--quiet", *sets]).returncode == 0
+    shutil.copytree(full, part)
+    meta = info(part)
+    meta["status"] = "interrupted"
+    (part / "run.json").write_text(json.dumps(meta))
+    shutil.rmtree(part / "checkpoints" / "step-00000010")
+    p = run_cli(["run", "--resume", part, "--quiet"])
+    assert p.returncode == 0, p.stderr
+    assert "from step 5" in p.stdout
+    a, b = read_probes(full), read_probes(part)
+    for name in a:
+        np.testing.assert_allclose(b[name], a[name], rtol=1e-10, atol=1e-10 * max(np.nanmax(np.abs(a[name])), 1e-300),
+                                   err_msg=name)
