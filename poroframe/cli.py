@@ -1,16 +1,14 @@
-"""The ``poroframe`` command line.
-
-Exit status: 0 success, 1 a run failed, 2 bad input (nothing written), 3 a run stopped by
-SIGTERM/SIGUSR1 (resumable with ``poroframe run --resume DIR``).
-"""
+"""The ``poroframe`` command line: the core commands and those the plugins register, exiting 0 on success, 1 when a run failed, 2 on bad input (nothing written) and 3 when a run was stopped by SIGTERM/SIGUSR1 (resumable with ``poroframe run --resume DIR``)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
-from poroframe.errors import PoroframeError, ScenarioError
+from poroframe.errors import PluginError, PoroframeError, ScenarioError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 _LABELS = {2: "error", 3: "stopped"}
@@ -119,31 +117,6 @@ def _status(out) -> str | None:
     return MPI.COMM_WORLD.bcast(status, root=0)
 
 
-def cmd_experiment(args) -> int:
-    from poroframe_ldf import experiment
-
-    result = experiment.report(Path(args.data), Path(args.out), args.simulations or ())
-    print(f"{'quantity':34s} {'poroframe':>18s} {'study':>18s}")
-    for key, (median, iqr, n) in result["levels"].items():
-        study = experiment.STUDY.get(key)
-        ref = f"{study[0]:7.1f} ± {study[1]:6.1f}" if study else ""
-        print(f"{key:34s} {median:7.1f} ± {iqr:6.1f}  {ref:>18s}   (n = {n})")
-    for group, (median, iqr) in result["basal_pu"].items():
-        s = experiment.STUDY_BASAL[group]
-        print(f"{'basal flow ' + group + ' [AU]':34s} {median:7.1f} ± {iqr:6.1f}  {s[0]:7.1f} ± {s[1]:6.1f}")
-    for key, (stat, p) in result["ranksums"].items():
-        ref = experiment.STUDY_RANKSUMS_P.get(key)
-        print(f"{'rank-sum ' + key:34s} t = {stat:5.2f}, p = {p:.2g}" + (f"   (study p = {ref})" if ref else ""))
-    sd = result["sex_difference"]
-    print(f"{'men vs women median curves':34s} RMS {sd['rms_pct_points']:.1f} %-points, permutation p = "
-          f"{sd['p_value']:.2f} (sexes reassigned among {sd['subjects']['men'] + sd['subjects']['women']} subjects)")
-    for row in result.get("simulations", []):
-        print(f"{row['simulation']}: RMSE {row['rmse_pct_points']:.1f} %-points against the median, "
-              f"{100 * row['fraction_in_iqr']:.0f} % of the time inside the IQR")
-    print(f"poroframe: experiment written to {args.out}/")
-    return EXIT_OK
-
-
 def cmd_sensitivity(args) -> int:
     from poroframe.studies import sensitivity
 
@@ -191,62 +164,99 @@ def cmd_schema(args) -> int:
     return EXIT_OK
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="poroframe", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="store_true",
-                        help="print the versions of poroframe, DOLFINx, PETSc, petsc4py, MPI and BLAS")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    p = sub.add_parser("plugins", help="list the installed plugins and what each provides")
-    p.set_defaults(func=cmd_plugins)
-    p = sub.add_parser("schema", help="print the reference of every scenario key (Markdown)")
-    p.set_defaults(func=cmd_schema)
-    p = sub.add_parser("experiment", help="analyse the in-vivo LDF recordings; compare simulations",
-                       description="Median/IQR corridors, ischaemia and hyperaemia levels, Wilcoxon "
-                                   "rank-sum tests between sexes (see poroframe_ldf.experiment), and with "
-                                   "--simulations the comparison figure and fit metrics.")
-    p.add_argument("data", help="folder of LDF recordings with index.csv (e.g. data/ldf)")
-    p.add_argument("--out", default="results/experiment", help="output folder")
-    p.add_argument("--simulations", nargs="*", metavar="RUN", help="results directories with an ldf_pct probe")
-    p.set_defaults(func=cmd_experiment)
-    p = sub.add_parser("sensitivity", help="run and analyse a sensitivity study (study, Saltelli/Sobol, Morris)",
-                       description="Runs the samples of STUDY.toml that are not done yet (resumable), then "
-                                   "writes indices.csv, second_order.csv and plots (see docs/sensitivity.md).")
+@dataclass(frozen=True)
+class Command:
+    """A ``poroframe`` sub-command (the core's, or one a plugin registers through
+    ``poroframe_register_commands``): ``add_arguments(parser)`` declares its arguments,
+    ``run(args)`` does it and returns the exit status."""
+
+    name: str
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], int]
+    description: str = ""
+
+
+def _scenario_arguments(p: argparse.ArgumentParser, optional: bool = False) -> None:
+    p.add_argument("file", nargs="?" if optional else None,
+                   help="scenario TOML file" + (" (with --resume: optional, then checked against the run's)"
+                                                if optional else ""))
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
+                   help="override a scenario key (repeatable); VALUE is read as TOML")
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    _scenario_arguments(p, optional=True)
+    p.add_argument("--out", help="results directory (default results/<metadata.name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--resume", metavar="DIR", help="continue the killed, stopped or failed run "
+                   "in results directory DIR from its newest good checkpoint (any number of "
+                   "ranks; --set may change [solver] and [checkpoint] keys only)")
+
+
+def _sensitivity_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", help="study TOML file")
     p.add_argument("--out", help="study directory (default results/<study.name>)")
     p.add_argument("--only", type=int, metavar="I", help="run sample I only (one task of a job array)")
     p.add_argument("--analyse-only", action="store_true", help="analyse the runs there are; run nothing")
-    p.set_defaults(func=cmd_sensitivity)
-    p = sub.add_parser("calibrate", help="fit scenario parameters to LDF recordings (least squares, "
-                       "multi-start, differential evolution)",
-                       description="Fits the parameters of CALIBRATION.toml to the median LDF curve of a "
-                                   "group of recordings; resumable; writes the fitted parameters with "
-                                   "uncertainty, identifiability, fit metrics, fit.png and fitted.toml "
-                                   "(see docs/calibration.md).")
+
+
+def _calibrate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", help="calibration TOML file")
     p.add_argument("--out", help="calibration directory (default results/<calibration.name>)")
-    p.set_defaults(func=cmd_calibrate)
-    for name, func, text in (("check", cmd_check, "validate a scenario without building anything"),
-                             ("run", cmd_run, "run a scenario")):
-        p = sub.add_parser(name, help=text, description=text)
-        if name == "run":
-            p.add_argument("file", nargs="?", help="scenario TOML file (with --resume: optional, then "
-                                                   "checked against the run's)")
-        else:
-            p.add_argument("file", help="scenario TOML file")
-        p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
-                       help="override a scenario key (repeatable); VALUE is read as TOML")
-        p.set_defaults(func=func)
-        if name == "run":
-            p.add_argument("--out", help="results directory (default results/<metadata.name>)")
-            p.add_argument("--quiet", action="store_true", help="no progress line")
-            p.add_argument("--resume", metavar="DIR", help="continue the killed, stopped or failed run "
-                           "in results directory DIR from its newest good checkpoint (any number of "
-                           "ranks; --set may change [solver] and [checkpoint] keys only)")
+
+
+def _no_arguments(p: argparse.ArgumentParser) -> None:
+    pass
+
+
+CORE_COMMANDS = (
+    Command("plugins", "list the installed plugins and what each provides", _no_arguments, cmd_plugins),
+    Command("schema", "print the reference of every scenario key (Markdown)", _no_arguments, cmd_schema),
+    Command("sensitivity", "run and analyse a sensitivity study (study, Saltelli/Sobol, Morris)",
+            _sensitivity_arguments, cmd_sensitivity,
+            "Runs the samples of STUDY.toml that are not done yet (resumable), then writes indices.csv, "
+            "second_order.csv and plots (see docs/sensitivity.md)."),
+    Command("calibrate", "fit scenario parameters to a target curve (least squares, multi-start, "
+            "differential evolution)", _calibrate_arguments, cmd_calibrate,
+            "Fits the parameters of CALIBRATION.toml to the median curve of a target (a plugin's "
+            "target kind); resumable; writes the fitted parameters with uncertainty, identifiability, "
+            "fit metrics, fit.png and fitted.toml (see docs/calibration.md)."),
+    Command("check", "validate a scenario without building anything", _scenario_arguments, cmd_check),
+    Command("run", "run a scenario", _run_arguments, cmd_run),
+)
+
+
+def commands(registry) -> tuple[Command, ...]:
+    """The core commands, then those the plugins registered; a plugin's command with a core
+    command's name is an error naming the plugin."""
+    core = {c.name for c in CORE_COMMANDS}
+    for name in registry.commands:
+        if name in core:
+            raise PluginError(f"command {name!r} is registered twice: by poroframe (a core command) and by "
+                              f"plugin {registry.provider[('command', name)]!r}")
+    return CORE_COMMANDS + tuple(registry.commands[n] for n in sorted(registry.commands))
+
+
+def build_parser(registry=None) -> argparse.ArgumentParser:
+    """The argument parser of every command (the plugins' from ``registry``, default: the installed ones)."""
+    parser = argparse.ArgumentParser(prog="poroframe", description=__doc__.split(":", 1)[0] + ".")
+    parser.add_argument("--version", action="store_true",
+                        help="print the versions of poroframe, DOLFINx, PETSc, petsc4py, MPI and BLAS")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for command in commands(registry or _registry()):
+        p = sub.add_parser(command.name, help=command.help, description=command.description or command.help)
+        command.add_arguments(p)
+        p.set_defaults(func=command.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except PoroframeError as e:          # plugins that cannot be loaded together
+        print(f"poroframe: error: {e}", file=sys.stderr)
+        return e.exit_code
     args = parser.parse_args(argv)
     if args.version:
         return cmd_version(args)

@@ -25,6 +25,7 @@ def test_plugins_lists_what_each_provides(capsys):
     out = capsys.readouterr().out
     assert "provides phase solid" in out and "provides law solid.stress.linear_elastic" in out
     assert "provides geometry column" in out
+    assert "provides target ldf" in out and "provides command experiment" in out     # poroframe-ldf
 
 
 def test_schema_documents_every_plugin_parameter(capsys):
@@ -35,7 +36,7 @@ def test_schema_documents_every_plugin_parameter(capsys):
 
 
 def test_help_on_every_command():
-    for cmd in ([], ["check"], ["run"], ["plugins"], ["schema"]):
+    for cmd in ([], ["check"], ["run"], ["plugins"], ["schema"], ["sensitivity"], ["calibrate"], ["experiment"]):
         r = subprocess.run([sys.executable, "-m", "poroframe.cli", *cmd, "--help"], capture_output=True, text=True)
         assert r.returncode == 0 and "usage:" in r.stdout
 

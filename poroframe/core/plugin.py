@@ -1,8 +1,4 @@
-"""Finding plugins and collecting what they register.
-
-A plugin manager is made per run by :func:`make_plugin_manager`; nothing is created at import.
-Every plugin, the built-ins included, comes through the ``poroframe`` entry-point group.
-"""
+"""Finding plugins through the ``poroframe`` entry points and collecting what they register, with a plugin manager made per run (none at import)."""
 
 from __future__ import annotations
 
@@ -39,6 +35,8 @@ class Registry:
     geometries: Mapping[str, Any]
     provider: Mapping[tuple[str, str], str]   # (what, name) -> plugin name
     plugins: tuple[tuple[str, str], ...]      # (plugin name, distribution version)
+    targets: Mapping[str, Any] = MappingProxyType({})    # calibration target kinds
+    commands: Mapping[str, Any] = MappingProxyType({})   # poroframe sub-commands
 
     def laws_of_kind(self, kind: str) -> dict[str, Any]:
         return {name: law for (k, name), law in self.laws.items() if k == kind}
@@ -57,6 +55,8 @@ def collect(pm: pluggy.PluginManager) -> Registry:
     phases: dict[str, Any] = {}
     laws: dict[tuple[str, str], Any] = {}
     geometries: dict[str, Any] = {}
+    targets: dict[str, Any] = {}
+    commands: dict[str, Any] = {}
     provider: dict[tuple[str, str], str] = {}
 
     def registrar(what: str, store: dict, key_of, plugin_name: str):
@@ -72,12 +72,15 @@ def collect(pm: pluggy.PluginManager) -> Registry:
 
     hooks = (("phase", pm.hook.poroframe_register_phases, phases, lambda p: p.name),
              ("law", pm.hook.poroframe_register_laws, laws, lambda l: (l.kind, l.name)),
-             ("geometry", pm.hook.poroframe_register_geometries, geometries, lambda g: g.name))
+             ("geometry", pm.hook.poroframe_register_geometries, geometries, lambda g: g.name),
+             ("target", pm.hook.poroframe_register_targets, targets, lambda t: t.name),
+             ("command", pm.hook.poroframe_register_commands, commands, lambda c: c.name))
     for what, hook, store, key_of in hooks:
         for impl in hook.get_hookimpls():
             impl.function(register=registrar(what, store, key_of, impl.plugin_name))
     return Registry(MappingProxyType(phases), MappingProxyType(laws), MappingProxyType(geometries),
-                    MappingProxyType(provider), _plugin_versions(pm))
+                    MappingProxyType(provider), _plugin_versions(pm), MappingProxyType(targets),
+                    MappingProxyType(commands))
 
 
 def load_registry(extra_plugins: Iterable[Any] = ()) -> Registry:

@@ -1,11 +1,4 @@
-"""Independent runs of one scenario at many points (sensitivity samples, calibration evaluations).
-
-Each point is a results directory whose ``run.json`` status says whether it ended; a run that was
-killed half-way has none and is started again. A point runs as a ``poroframe run`` subprocess
-(``ranks`` MPI ranks) or, with ``in_process``, in this process (no start-up cost, one at a time).
-A point that fails (a failed solve, values the scenario refuses) is recorded as ``failed`` with the
-message, never raised: the caller decides what a failed point means for its estimator.
-"""
+"""Independent runs of one scenario at many points (sensitivity samples, calibration evaluations), each a results directory whose ``run.json`` says whether it ended."""
 
 from __future__ import annotations
 
@@ -29,6 +22,7 @@ def status_of(run_dir: Path) -> str | None:
 
 
 def message_of(run_dir: Path) -> str:
+    """The failure message in ``run.json`` ("" if none)."""
     try:
         info = json.loads((Path(run_dir) / "run.json").read_text())
     except (OSError, ValueError):
@@ -47,7 +41,14 @@ def wall_of(run_dir: Path) -> float:
 def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process: bool = False,
               ranks: int = 1, registry=None) -> str:
     """Run ``scenario`` with ``--set`` values ``sets`` into ``run_dir`` unless it already ended
-    (completed or failed); its final status."""
+    (completed or failed); its final status.
+
+    A run killed half-way has no final status and is started again. The point runs as a
+    ``poroframe run`` subprocess (``ranks`` MPI ranks) or, with ``in_process``, in this process
+    (no start-up cost, one at a time). A point that fails (a failed solve, values the scenario
+    refuses) is recorded as ``failed`` with the message, never raised: the caller decides what a
+    failed point means for its estimator.
+    """
     run_dir = Path(run_dir)
     status = status_of(run_dir)
     if status in ("completed", "failed"):

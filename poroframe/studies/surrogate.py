@@ -1,20 +1,4 @@
-"""Sobol indices from a polynomial-chaos surrogate fitted to the runs a study already has.
-
-When each model run costs tens of seconds, the Saltelli estimator needs more runs than a machine
-can give (its intervals at N ≈ 10 are wider than the indices). A polynomial chaos expansion (PCE)
-fitted by least squares to the same runs gives the indices analytically (Sudret 2008): with
-inputs mapped to ξ ∈ [−1, 1]^D (uniform on the sampled ranges, log10 for log parameters) and the
-orthonormal Legendre basis Ψ_α(ξ) = Π_i √(2α_i + 1) P_{α_i}(ξ_i) of total degree ≤ p,
-
-    f ≈ Σ_α c_α Ψ_α,   V = Σ_{α≠0} c_α²,
-    S_i = Σ_{α: only α_i > 0} c_α² / V,   S_Ti = Σ_{α: α_i > 0} c_α² / V,
-    S_ij = Σ_{α: only α_i, α_j > 0} c_α² / V.
-
-The degree is chosen by leave-one-out error (closed form through the hat matrix) among the
-degrees whose basis has at most half as many terms as there are runs. Confidence intervals:
-1.96 × the standard deviation over bootstrap resamples of the runs (refitted each time), the
-convention of SALib's intervals.
-"""
+"""Sobol indices from a polynomial-chaos surrogate fitted to the runs a study already has."""
 
 from __future__ import annotations
 
@@ -72,7 +56,22 @@ def indices(c: np.ndarray, alphas, names) -> dict:
 
 def sobol(xi: np.ndarray, y: np.ndarray, names, max_degree: int = 3, bootstrap: int = 500, seed: int = 1) -> dict:
     """PCE Sobol indices with bootstrap intervals; the degree with the lowest leave-one-out error
-    among those with at most len(y)/2 terms."""
+    among those with at most len(y)/2 terms.
+
+    When each model run costs tens of seconds, the Saltelli estimator needs more runs than a machine
+    can give (its intervals at N ≈ 10 are wider than the indices). A polynomial chaos expansion (PCE)
+    fitted by least squares to the same runs gives the indices analytically (Sudret 2008): with
+    inputs ``xi`` ∈ [−1, 1]^D (uniform on the sampled ranges, log10 for log parameters) and the
+    orthonormal Legendre basis Ψ_α(ξ) = Π_i √(2α_i + 1) P_{α_i}(ξ_i) of total degree ≤ p,
+
+        f ≈ Σ_α c_α Ψ_α,   V = Σ_{α≠0} c_α²,
+        S_i = Σ_{α: only α_i > 0} c_α² / V,   S_Ti = Σ_{α: α_i > 0} c_α² / V,
+        S_ij = Σ_{α: only α_i, α_j > 0} c_α² / V.
+
+    The degree is chosen by leave-one-out error (closed form through the hat matrix).
+    Confidence intervals: 1.96 × the standard deviation over ``bootstrap`` resamples of the runs
+    (refitted each time), the convention of SALib's intervals.
+    """
     n, D = xi.shape
     candidates = [p for p in range(1, max_degree + 1) if len(multi_indices(D, p)) <= n / 2]
     if not candidates:

@@ -1,21 +1,16 @@
-"""Parameter sweeps: ``[sweep] "TABLE.KEY" = [v1, v2, ...]`` runs the scenario once per value
-(the Cartesian product for several keys), each in its own results directory, then plots every
-variant's probes on one figure. Every variant is validated before the first one runs."""
+"""Parameter sweeps: ``[sweep] "TABLE.KEY" = [v1, v2, ...]`` runs the scenario once per value (the Cartesian product for several keys), each variant validated before the first runs and all plotted on one figure."""
 
 from __future__ import annotations
 
 import itertools
 import json
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from poroframe.core import scenario as sc
 from poroframe.errors import ScenarioError
 from poroframe.run.output import atomic_write, check_out_dir
-
-
-def _literal(value: Any) -> str:
-    return sc.dumps({"v": value}).split("=", 1)[1].strip()
+from poroframe.studies.overrides import override
 
 
 def variants(raw: dict, source: str) -> list[tuple[str, list[str]]]:
@@ -36,8 +31,8 @@ def variants(raw: dict, source: str) -> list[tuple[str, list[str]]]:
         values.append(vals)
     out = []
     for combo in itertools.product(*values):
-        label = ",".join(f"{'.'.join(k.split('.')[-2:])}={_literal(v)}" for k, v in zip(keys, combo))
-        out.append((label, [f"{k}={_literal(v)}" for k, v in zip(keys, combo)]))
+        label = ",".join(override(".".join(k.split(".")[-2:]), v) for k, v in zip(keys, combo))
+        out.append((label, [override(k, v) for k, v in zip(keys, combo)]))
     return out
 
 

@@ -1,4 +1,4 @@
-"""Plugin discovery (poroframe.core.plugin): entry points, per-run managers, duplicate names."""
+"""Plugin discovery (poroframe.core.plugin): entry points, per-run managers, duplicate names (of commands too)."""
 
 import pytest
 
@@ -15,6 +15,7 @@ def test_builtins_come_through_entry_points():
     assert {"column", "file"} <= set(registry.geometries)
     assert registry.provider[("phase", "solid")] == "solid"
     assert dict(registry.plugins)["solid"].startswith("poroframe-builtins")
+    assert registry.provider[("target", "ldf")] == "ldf" and "experiment" in registry.commands   # poroframe-ldf
 
 
 def test_each_run_gets_its_own_manager():
@@ -27,9 +28,21 @@ class Clash:
         register(ConstitutiveLaw("solid.stress", "linear_elastic", "a clash", (), lambda p: None))
 
 
+class CommandClash:
+    @hookimpl
+    def poroframe_register_commands(self, register):
+        from poroframe.cli import Command
+
+        register(Command("run", "a clash", lambda parser: None, lambda args: 0))
+
+
 def test_a_name_registered_twice_names_both_plugins():
     with pytest.raises(PluginError, match="law 'solid.stress.linear_elastic' is registered twice: by plugin '.*' and by plugin '.*'"):
         load_registry([Clash()])
+    from poroframe.cli import commands          # a plugin's command may not take a core command's name
+
+    with pytest.raises(PluginError, match="command 'run' is registered twice: by poroframe .* and by plugin '.*'"):
+        commands(load_registry([CommandClash()]))
 
 
 class Misspelt:

@@ -1,7 +1,7 @@
 """Calibration (poroframe.studies.calibration): a synthetic-data round trip on the coarse phalanx, the
-uncertainty algebra on a linear model, resumption, and bad calibration files (exit 2)."""
+uncertainty algebra on a linear model, resumption, bad calibration files (exit 2) and the global
+optimisers; the LDF target itself is tested in plugins/poroframe-ldf/tests/test_target.py."""
 
-import csv
 import math
 import json
 from pathlib import Path
@@ -11,10 +11,11 @@ import pytest
 
 from poroframe.studies import calibration
 from poroframe.errors import ScenarioError
+from poroframe.studies.ranges import ParameterRange
+from tests.studies.models import one_cell_scenario, write_recordings
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
-DATA = ROOT / "data" / "ldf"
 # the coarse phalanx (2/4/6 mm elements, Δt = 2 s: ~4 s a run), first load cycle up to 110 s.
 # E and L_l are separately identifiable there (their Jacobian columns at 50° apart); E and alpha
 # are not (cos = −0.9996: the ischaemia level depends on both, in one combination).
@@ -22,27 +23,6 @@ COARSE = ["geometry.size_probe=2e-3", "geometry.size_inlet=4e-3", "geometry.size
           "time.end=115.0", "time.dt=2.0", "output.every=0", "output.plot=false", "output.fields=[]",
           "checkpoint.every_steps=0"]
 TRUTH = {"E": 2.0e5, "L_l": 1.0e-14}
-
-
-def write_recordings(folder: Path, t: np.ndarray, pct: np.ndarray, noise: float, copies: int, seed: int) -> None:
-    """A folder of LDF recordings in the format of data/ldf: ``copies`` noisy copies of
-    the curve (t ≥ 0) after a 10 s basal period at 100 %."""
-    rng = np.random.default_rng(seed)
-    folder.mkdir(parents=True)
-    grid = np.arange(-10.0, t[-1] + 1e-9, 0.5)
-    clean = np.where(grid < 0, 100.0, np.interp(grid, t, pct))
-    with open(folder / "index.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["subject", "sex", "day", "session", "file", "baseline_pu", "n_samples", "t_start_s", "t_end_s"])
-        for k in range(copies):
-            name = f"subject900_day1_session{k + 1}.csv"
-            w.writerow(["900", "M", 1, k + 1, name, 20.0, len(grid), grid[0], grid[-1]])
-            y = clean + rng.normal(0.0, noise, len(grid))
-            with open(folder / name, "w", newline="") as g:
-                h = csv.writer(g)
-                h.writerow(["time_s", "ldf_pu", "ldf_pct_baseline", "temperature_c"])
-                for row in zip(grid, 0.2 * y, y, np.full(len(grid), 30.0)):
-                    h.writerow([repr(float(v)) for v in row])
 
 
 def write_calibration(path: Path, data: Path, extra: str = "", optimiser: str = "least_squares") -> Path:
@@ -76,6 +56,15 @@ maximum = 6.0
 fixed = true
 """)
     return path
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    """A folder of four flat synthetic recordings of subject 900 (a valid target for any file)."""
+    folder = tmp_path_factory.mktemp("recordings") / "data"
+    t = np.arange(0.0, 300.0 + 1e-9, 0.5)
+    write_recordings(folder, t, np.full_like(t, 50.0), noise=1.0, copies=4, seed=2)
+    return folder
 
 
 @pytest.fixture(scope="module")
@@ -194,9 +183,8 @@ def test_flat_direction_is_reported():
 
 
 def _cal_two_params():
-    params = tuple({"name": n, "key": f"k.{n}", "minimum": 0.0, "maximum": 1.0, "initial": 0.5, "log": False,
-                    "fixed": False} for n in ("a", "b"))
-    return calibration.Calibration(Path("x.toml"), {}, SCENARIO, (), DATA, (), (), params)
+    params = tuple(ParameterRange(n, f"k.{n}", 0.0, 1.0, False, 0.5) for n in ("a", "b"))
+    return calibration.Calibration(Path("x.toml"), {}, SCENARIO, (), (), params)
 
 
 # ----------------------------------------------------------------------------- bad input
@@ -217,20 +205,20 @@ def _cal_two_params():
     ("[calibration]\nname='x'\nscenario='{s}'\ndata='{d}'\nbogus=1\n[parameters.E]\nkey='phases.solid.E'\nminimum=1e4\nmaximum=1e6\n",
      "calibration"),                        # the message names the key and the allowed ones
 ])
-def test_bad_calibration_files_are_refused_naming_file_and_key(tmp_path, text, key):
+def test_bad_calibration_files_are_refused_naming_file_and_key(tmp_path, data, text, key):
     path = tmp_path / "bad.toml"
-    path.write_text(text.format(s=SCENARIO, d=DATA))
+    path.write_text(text.format(s=SCENARIO, d=data))
     with pytest.raises(ScenarioError) as e:
         calibration.load(path)
     assert e.value.where.startswith(key) and str(path) in e.value.source
 
 
-def test_bad_calibration_file_exits_2_with_nothing_written(tmp_path):
+def test_bad_calibration_file_exits_2_with_nothing_written(tmp_path, data):
     import subprocess
     import sys
 
     path = tmp_path / "bad.toml"
-    path.write_text(f"[calibration]\nname='x'\nscenario='{SCENARIO}'\ndata='{DATA}'\noptimiser='newton'\n"
+    path.write_text(f"[calibration]\nname='x'\nscenario='{SCENARIO}'\ndata='{data}'\noptimiser='newton'\n"
                     "[parameters.E]\nkey='phases.solid.E'\nminimum=1.0\nmaximum=2.0\n")
     r = subprocess.run([sys.executable, "-m", "poroframe.cli", "calibrate", str(path), "--out", str(tmp_path / "o")],
                        capture_output=True, text=True)
@@ -239,64 +227,42 @@ def test_bad_calibration_file_exits_2_with_nothing_written(tmp_path):
     assert not (tmp_path / "o").exists()                  # nothing half-written
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="needs data/ldf")
-@pytest.mark.parametrize("path", sorted((ROOT / "scenarios" / "calibrations").glob("*.toml")), ids=lambda p: p.name)
-def test_shipped_calibrations_load_and_build_their_target(path):
-    cal = calibration.load(path)
-    tg = calibration.target(cal)
-    assert tg.recordings >= 4 and len(tg.t) > 100 and np.all(tg.q25 <= tg.median) and np.all(tg.median <= tg.q75)
-    assert set(tg.levels) >= {"ischaemia 1", "hyperaemia 1"}
-
-
 def test_coordinates_round_trip_with_log_parameters():
-    params = ({"name": "E", "key": "a.E", "minimum": 5e4, "maximum": 1e6, "initial": 2e5, "log": False, "fixed": False},
-              {"name": "L", "key": "a.L", "minimum": 1e-15, "maximum": 1e-13, "initial": 1e-14, "log": True, "fixed": False})
-    cal = calibration.Calibration(Path("x.toml"), {}, SCENARIO, (), DATA, (), (), params)
-    z = calibration.to_z(cal, [2e5, 1e-14])
+    params = (ParameterRange("E", "a.E", 5e4, 1e6, False, 2e5),
+              ParameterRange("L", "a.L", 1e-15, 1e-13, True, 1e-14))
+    cal = calibration.Calibration(Path("x.toml"), {}, SCENARIO, (), (), params)
+    z = calibration.to_z(cal.parameters, [2e5, 1e-14])
     np.testing.assert_allclose(z, [(2e5 - 5e4) / 9.5e5, 0.5], rtol=1e-12)
-    np.testing.assert_allclose(calibration.to_values(cal, z), [2e5, 1e-14], rtol=1e-12)
+    np.testing.assert_allclose(calibration.to_values(cal.parameters, z), [2e5, 1e-14], rtol=1e-12)
 
 
-def test_fix_from_a_sensitivity_table(tmp_path):
+def test_fix_from_a_sensitivity_table(tmp_path, data):
     (tmp_path / "indices.csv").write_text("parameter,S1,ST\nE,0.5,0.6\nL_b,0.001,0.003\n")
     path = tmp_path / "cal.toml"
-    path.write_text(f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{DATA}"
+    path.write_text(f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{data}"
 fix_from = "indices.csv"\nfix_index = "ST"\nfix_below = 0.01
 [parameters.E]\nkey = "phases.solid.E"\nminimum = 5e4\nmaximum = 1e6
 [parameters.L_b]\nkey = "phases.vascular.permeability"\nminimum = 1e-10\nmaximum = 1e-8\nlog = true
 """)
     cal = calibration.load(path)
-    assert [p["fixed"] for p in cal.parameters] == [False, True]
-    assert "ST = 0.003" in cal.parameters[1]["fixed_by"] and cal.free == (0,)
-    assert cal.parameters[1]["initial"] == 1e-9                      # the scenario's value
+    assert [p.fixed for p in cal.parameters] == [False, True]
+    assert "ST = 0.003" in cal.parameters[1].fixed_by and cal.free == (0,)
+    assert cal.parameters[1].nominal == 1e-9                         # the scenario's value
 
 
-def test_metrics_against_the_corridor():
-    t = np.arange(0.0, 800.0, 0.5)
-    med = 100 + 10 * np.sin(t / 30)
-    tg = calibration.Target("x", 4, t, med, med - 5, med + 5, {"ischaemia 1": 40.0})
-    m = calibration.metrics(t, med + 2.0, tg, np.ones_like(t))
-    assert m["rmse_pct_points"] == pytest.approx(2.0) and m["fraction_in_iqr"] == 1.0
-    m = calibration.metrics(t, med + 6.0, tg, np.ones_like(t))
-    assert m["fraction_in_iqr"] == 0.0
-    from poroframe_ldf import experiment
-
-    assert m["ischaemia_1_error_pct_points"] == pytest.approx(experiment.ischaemia(t, med + 6.0, 0) - 40.0)
-
-
-def test_fix_from_picks_one_method_of_the_benchmark_table(tmp_path):
+def test_fix_from_picks_one_method_of_the_benchmark_table(tmp_path, data):
     (tmp_path / "s.csv").write_text("method,parameter,S1,ST_pce\nstudy,E,0.1,\nstudy,L_l,0.011,\n"
                                     "saltelli,E,0.6,0.7\nsaltelli,L_l,0.14,0.16\n")
     path = tmp_path / "cal.toml"
-    body = f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{DATA}"\nfix_from = "s.csv"
+    body = f"""[calibration]\nname = "x"\nscenario = "{SCENARIO}"\ndata = "{data}"\nfix_from = "s.csv"
 fix_index = "INDEX"\nfix_below = 0.02
 [parameters.E]\nkey = "phases.solid.E"\nminimum = 5e4\nmaximum = 1e6
 [parameters.L_l]\nkey = "phases.interstitial_fluid.permeability"\nminimum = 1e-15\nmaximum = 1e-13\nlog = true
 """
     path.write_text(body.replace("INDEX", "study:S1"))
-    assert [p["fixed"] for p in calibration.load(path).parameters] == [False, True]
+    assert [p.fixed for p in calibration.load(path).parameters] == [False, True]
     path.write_text(body.replace("INDEX", "saltelli:ST_pce"))
-    assert [p["fixed"] for p in calibration.load(path).parameters] == [False, False]
+    assert [p.fixed for p in calibration.load(path).parameters] == [False, False]
     path.write_text(body.replace("INDEX", "morris:mu_star"))
     with pytest.raises(ScenarioError, match="mu_star"):
         calibration.load(path)
@@ -324,25 +290,7 @@ def wave_plugin():
     return output_phase_plugin("wave", "a multimodal test curve (test only)", params, outputs)
 
 
-WAVE = """
-[metadata]
-name = "wave"
-[geometry]
-kind = "column"
-height = 1.0
-width = 1.0
-cells_x = 1
-cells_y = 1
-[phases.wave]
-[time]
-dt = 5.0
-end = 100.0
-[probes.ldf_pct]
-quantity = "wave"
-[output]
-fields = []
-plot = false
-"""
+WAVE = one_cell_scenario("wave", 5.0, 100.0, "ldf_pct")
 
 
 @pytest.fixture(scope="module")

@@ -14,6 +14,7 @@ from poroframe.core.parameter import Parameter
 from poroframe.core.phase import Output
 from poroframe.core.plugin import load_registry
 from tests.helpers import output_phase_plugin
+from tests.studies.models import one_cell_scenario
 
 A, B = 7.0, 0.1
 # the known indices of f = sin x1 + a sin² x2 + b x3⁴ sin x1 on [−π, π]³
@@ -37,25 +38,7 @@ def ishigami_plugin():
     return output_phase_plugin("ishigami", "the Ishigami function (test only)", params, outputs)
 
 
-SCENARIO = """
-[metadata]
-name = "ishigami"
-[geometry]
-kind = "column"
-height = 1.0
-width = 1.0
-cells_x = 1
-cells_y = 1
-[phases.ishigami]
-[time]
-dt = 1.0
-end = 1.0
-[probes.f]
-quantity = "ishigami"
-[output]
-fields = []
-plot = false
-"""
+SCENARIO = one_cell_scenario("ishigami", 1.0, 1.0, "f")
 
 
 def write_study(tmp_path, method, samples, extra=""):

@@ -1,5 +1,6 @@
-"""The LDF experiment (poroframe_ldf.experiment) against the study's reported numbers, and the
-protocol curve of the phalanx scenarios against the table of the data README."""
+"""The LDF experiment (poroframe_ldf.experiment) against the study's reported numbers, the
+protocol curve of the phalanx scenarios against the table of the data README, and the
+``poroframe experiment`` command's data folder."""
 
 import math
 import re
@@ -120,12 +121,24 @@ def test_protocol_curve_follows_the_readme_table(name):
     assert curve(shift / 2) == 0.0      # nothing during the stabilisation
 
 
-def test_a_folder_without_recordings_is_bad_input(tmp_path, capsys):
+def test_a_folder_without_recordings_is_bad_input(tmp_path, capsys, monkeypatch):
     from poroframe.cli import main
+    from poroframe_ldf import command
 
     assert main(["experiment", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     assert "no index.csv" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+    # without a folder: $POROFRAME_LDF_DATA, else the bundled data/ldf; neither there names both
+    monkeypatch.delenv("POROFRAME_LDF_DATA", raising=False)
+    assert command.default_data() == DATA
+    monkeypatch.setenv("POROFRAME_LDF_DATA", str(tmp_path / "none"))
+    monkeypatch.setattr(command, "BUNDLED", tmp_path / "nowhere")
+    assert main(["experiment", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "POROFRAME_LDF_DATA=" + str(tmp_path / "none") in err and str(tmp_path / "nowhere") in err
+    assert not (tmp_path / "out").exists()
+    monkeypatch.setenv("POROFRAME_LDF_DATA", str(DATA))
+    assert command.default_data() == DATA
 
 
 def test_report_writes_the_corridor_and_the_comparison(tmp_path):

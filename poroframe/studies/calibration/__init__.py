@@ -1,0 +1,94 @@
+"""Calibration (``poroframe calibrate CALIBRATION.toml``): fit scenario parameters to a plugin's target curve, resumably, and report what the data determine."""
+
+from __future__ import annotations
+
+import json
+import time as _time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from poroframe.core import scenario as sc
+from poroframe.errors import ScenarioError
+from poroframe.run.output import atomic_write
+from poroframe.studies.batch import run_point
+from poroframe.studies.calibration.analysis import DETERMINED, metrics, uncertainty
+from poroframe.studies.calibration.evaluations import PENALTY, Evaluations, residuals_of, simulated, weights
+from poroframe.studies.calibration.file import Calibration, load
+from poroframe.studies.calibration.optimisers import OPTIMISERS, jacobian, least_squares_from
+from poroframe.studies.calibration.report import report, write_fitted
+from poroframe.studies.ranges import to_values, to_z
+from poroframe.studies.target import Target
+
+__all__ = ["DETERMINED", "OPTIMISERS", "PENALTY", "Calibration", "Evaluations", "Target", "execute",
+           "jacobian", "least_squares_from", "load", "metrics", "report", "residuals_of", "simulated",
+           "target", "to_values", "to_z", "uncertainty", "weights", "write_fitted"]
+
+
+def target(cal: Calibration) -> Target:
+    """The calibration's target curve over its window, built by its target kind."""
+    return cal.kind.build(cal.settings, cal.table["start"], min(cal.table["end"], cal.protocol_end), str(cal.source))
+
+
+def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = False) -> dict:
+    """Fit (resuming what is on disk), analyse and report a calibration; return the summary."""
+    from poroframe.core.plugin import load_registry
+
+    registry = registry or load_registry()
+    cal = load(path, registry)
+    tg = target(cal)
+    out = Path(out) if out else Path("results") / cal.table["name"]
+    out.mkdir(parents=True, exist_ok=True)
+    _check_same(out, cal)
+    t0 = _time.perf_counter()
+    ev = Evaluations(cal, out, tg, registry)
+    before = len(ev.index)
+    if not quiet:
+        print(f"poroframe calibrate: {cal.table['optimiser']} of {', '.join(cal.names[i] for i in cal.free)} "
+              f"against the median of {tg.recordings} recordings ({tg.label}), {len(tg.t)} samples over "
+              f"[{tg.t[0]:g}, {tg.t[-1]:g}] s; {len(ev.index)} evaluations on disk", flush=True)
+    try:
+        z0 = to_z(cal.parameters, [p.nominal for p in cal.parameters])
+        best, starts = OPTIMISERS[cal.table["optimiser"]].run(ev, z0)
+        r = ev.residuals(best["z"])
+        J_all = jacobian(ev, best["z"], list(range(len(cal.parameters))), r)
+        compare_dirs = _run_compare(cal, out, registry)
+        ev.run_dir(z0)
+    finally:
+        ev.pool.shutdown(wait=True)
+    wall = _time.perf_counter() - t0
+    _log_session(out, wall, before, len(ev.index))
+    return report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry)
+
+
+def _log_session(out: Path, wall: float, before: int, after: int) -> None:
+    """Append this invocation's wall time to sessions.csv (summed in the report)."""
+    with open(out / "sessions.csv", "a") as f:
+        if f.tell() == 0:
+            f.write("started_utc,wall_s,evaluations_on_disk_before,evaluations_after\n")
+        f.write(f"{_time.strftime('%Y-%m-%dT%H:%M:%SZ', _time.gmtime(_time.time() - wall))},{wall:.1f},"
+                f"{before},{after}\n")
+
+
+def _check_same(out: Path, cal: Calibration) -> None:
+    """A calibration directory serves one calibration: its points mean nothing for another."""
+    stamp = {"scenario": sc.dumps(sc.read_toml(cal.scenario)), "set": list(cal.sets),
+             "parameters": [{"name": p.name, "key": p.key, "minimum": p.minimum, "maximum": p.maximum,
+                             "log": p.log} for p in cal.parameters],
+             "probe": cal.table["probe"]}
+    text = json.dumps(stamp, indent=1, sort_keys=True) + "\n"
+    f = out / "calibration.json"
+    if f.exists() and f.read_text() != text:
+        raise ScenarioError(str(out), "", "this directory holds the evaluations of another calibration (scenario, "
+                            "set, parameter keys or bounds differ): use another --out")
+    if not f.exists():
+        atomic_write(f, text)
+
+
+def _run_compare(cal: Calibration, out: Path, registry) -> list[Path]:
+    """Run the ``compare`` scenarios in the calibration's configuration (its ``set``)."""
+    jobs = cal.table["jobs"]
+    dirs = [out / "compare" / c.stem for c in cal.compare]
+    with ThreadPoolExecutor(max(jobs, 1)) as pool:
+        list(pool.map(lambda c, d: run_point(c, list(cal.sets), d, in_process=jobs == 0, ranks=cal.table["ranks"],
+                                             registry=registry), cal.compare, dirs))
+    return dirs

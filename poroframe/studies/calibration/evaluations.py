@@ -1,0 +1,129 @@
+"""The model runs of a calibration: each point a results directory, cached on disk, run ``jobs`` at a time, and its residuals."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from poroframe.core import scenario as sc
+from poroframe.errors import ScenarioError
+from poroframe.run.output import atomic_write
+from poroframe.studies import overrides
+from poroframe.studies.batch import message_of, run_point, status_of
+from poroframe.studies.ranges import to_values
+
+PENALTY = 1000.0                    # the residual of a failed evaluation [probe unit]
+
+
+def _iqr_weights(tg) -> np.ndarray:
+    iqr = tg.q75 - tg.q25
+    return np.maximum(iqr / np.mean(iqr), 0.1)
+
+
+# objective -> the residual weights w_k of a target: r_k = (s(t_k) − m(t_k)) / w_k
+OBJECTIVES = {
+    "rmse": lambda tg: np.ones_like(tg.t),
+    "iqr_weighted": _iqr_weights,       # where the recordings disagree counts less
+}
+
+
+def weights(cal, tg) -> np.ndarray:
+    """The residual weights of the calibration's objective."""
+    return OBJECTIVES[cal.table["objective"]](tg)
+
+
+def simulated(run_dir: Path, probe: str) -> tuple[np.ndarray, np.ndarray]:
+    """(time from the end of the stabilisation [s], probe values) of a completed run."""
+    from poroframe.run.output import read_csv
+
+    header, data = read_csv(Path(run_dir) / "probes.csv")
+    if probe not in header:
+        raise ScenarioError(str(run_dir), "calibration.probe", f"no probe {probe!r}; probes: {', '.join(header[1:])}")
+    shift = sc.read_toml(Path(run_dir) / "scenario.toml").get("time", {}).get("stabilisation", 0.0)
+    t, y = data[:, 0] - shift, data[:, header.index(probe)]
+    ok = np.isfinite(y)
+    return t[ok], y[ok]
+
+
+def residuals_of(run_dir: Path, cal, tg, w: np.ndarray) -> np.ndarray:
+    """r_k = (s(t_k) − m(t_k)) / w_k; PENALTY everywhere if the run did not complete."""
+    if status_of(run_dir) != "completed":
+        return np.full(len(tg.t), PENALTY)
+    t, y = simulated(run_dir, cal.table["probe"])
+    return (np.interp(tg.t, t, y) - tg.median) / w
+
+
+class Evaluations:
+    """Runs of the model at points z (all parameters), cached on disk and in memory, ``jobs`` at a
+    time; thread-safe (multi-start runs its starts in threads)."""
+
+    def __init__(self, cal, out: Path, tg, registry=None):
+        self.cal, self.out, self.tg, self.registry = cal, out, tg, registry
+        self.w = weights(cal, tg)
+        self.lock = threading.Lock()
+        self.pool = ThreadPoolExecutor(max(cal.table["jobs"], 1))
+        self.futures: dict[tuple, Future] = {}
+        self.index: dict[tuple, int] = {}
+        (out / "evals").mkdir(parents=True, exist_ok=True)
+        for f in sorted((out / "evals").glob("*.json")):
+            point = json.loads(f.read_text())
+            self.index[tuple(point["z"])] = int(f.stem)
+
+    @staticmethod
+    def key(z) -> tuple:
+        return tuple(float(v) for v in np.clip(z, 0.0, 1.0))
+
+    def values(self, z) -> np.ndarray:
+        return to_values(self.cal.parameters, z)
+
+    def sets(self, z) -> list[str]:
+        return overrides.at_point(self.cal.sets, self.cal.parameters, self.values(z))
+
+    def submit(self, z) -> Future:
+        key = self.key(z)
+        with self.lock:
+            if key in self.futures:
+                return self.futures[key]
+            if key not in self.index:
+                i = max(self.index.values(), default=-1) + 1
+                self.index[key] = i
+                atomic_write(self.out / "evals" / f"{i:05d}.json", json.dumps(
+                    {"z": list(key), "values": dict(zip(self.cal.names, map(float, self.values(key))))}) + "\n")
+            run_dir = self.out / "evals" / f"{self.index[key]:05d}"
+            if self.cal.table["jobs"] == 0 or status_of(run_dir) in ("completed", "failed"):
+                future: Future = Future()
+                future.set_result(self._run(key, run_dir))
+            else:
+                future = self.pool.submit(self._run, key, run_dir)
+            self.futures[key] = future
+            return future
+
+    def _run(self, key, run_dir: Path) -> Path:
+        run_point(self.cal.scenario, self.sets(key), run_dir, in_process=self.cal.table["jobs"] == 0,
+                  ranks=self.cal.table["ranks"], registry=self.registry)
+        return run_dir
+
+    def run_dir(self, z) -> Path:
+        return self.submit(z).result()
+
+    def residuals(self, z) -> np.ndarray:
+        """r_k = (s(t_k) − m(t_k)) / w_k; PENALTY everywhere if the run failed."""
+        return residuals_of(self.run_dir(z), self.cal, self.tg, self.w)
+
+    def rows(self) -> list[dict]:
+        """One row per evaluation on disk: values, objective RMS, status, message."""
+        out = []
+        for key, i in sorted(self.index.items(), key=lambda kv: kv[1]):
+            run_dir = self.out / "evals" / f"{i:05d}"
+            status = status_of(run_dir) or "missing"
+            rmse = (float(np.sqrt(np.mean(residuals_of(run_dir, self.cal, self.tg, self.w) ** 2)))
+                    if status == "completed" else math.nan)
+            out.append({"index": i, **dict(zip(self.cal.names, map(float, self.values(key)))),
+                        "objective_rms": rmse, "status": status,
+                        "message": "" if status == "completed" else message_of(run_dir)[-300:].replace("\n", " ")})
+        return out

@@ -1,0 +1,85 @@
+"""A sensitivity study file (``[study]``, ``[parameters.*]``, ``[quantities.*]``) read into a frozen Study."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from poroframe.core import scenario as sc
+from poroframe.core.parameter import REQUIRED, Parameter, validate_table
+from poroframe.errors import ScenarioError
+from poroframe.studies import overrides, ranges
+from poroframe.studies.ranges import ParameterRange
+from poroframe.studies.sensitivity.methods import METHODS
+from poroframe.studies.sensitivity.quantity import QUANTITY
+
+STUDY = (
+    Parameter("name", "-", REQUIRED, "name of the study (default results directory)", str),
+    Parameter("scenario", "-", REQUIRED, "base scenario file, relative to the study file", str),
+    Parameter("method", "-", "saltelli", "sampling and estimator", str, choices=tuple(METHODS)),
+    Parameter("samples", "-", 8, "saltelli: base samples N (runs N(2D+2) with second order, N(D+2) "
+              "without); morris: trajectories (runs N(D+1)); study: perturbations per parameter",
+              int, 1, 100000),
+    Parameter("pair_samples", "-", 2, "study: perturbations per parameter pair", int, 0, 100000),
+    Parameter("second_order", "-", True, "saltelli: also second-order indices", bool),
+    Parameter("levels", "-", 4, "morris: grid levels", int, 2, 100),
+    Parameter("seed", "-", 1, "random seed of the design and of the bootstrap", int, 0, None),
+    Parameter("jobs", "-", 2, "runs at once on this machine (0: one by one in this process)", int, 0, 1024),
+    Parameter("ranks", "-", 1, "MPI ranks per run", int, 1, 4096),
+    Parameter("quantity", "-", "", "the [quantities.NAME] analysed (default: the first)", str),
+    Parameter("surrogate_degree", "-", 0, "also Sobol indices of a polynomial-chaos surrogate fitted to the "
+              "completed runs, of total degree up to this (chosen by leave-one-out error; 0: none)", int, 0, 8),
+)
+STUDY_EXTRA = ("set",)
+PARAMETER = ranges.schema("base", "base value (default: the scenario's)",
+                          "sample log10 of the value uniformly (for permeabilities)")
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: its table, base scenario and overrides, parameters and quantities."""
+
+    source: Path
+    table: dict
+    scenario: Path
+    sets: tuple[str, ...]
+    parameters: tuple[ParameterRange, ...]
+    quantities: dict
+    quantity: str
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    @property
+    def method(self):
+        return METHODS[self.table["method"]]
+
+
+def load(path: Path) -> Study:
+    """Read and validate a study file (nothing is run)."""
+    path = Path(path)
+    raw = sc.read_toml(path)
+    where = str(path)
+    for key in raw:
+        if key not in ("study", "parameters", "quantities"):
+            raise ScenarioError(where, key, "unknown table; allowed: study, parameters, quantities")
+    table = validate_table(STUDY, raw.get("study", {}), where, "study", extra=STUDY_EXTRA)
+    sets = overrides.set_list(table, where, "study")
+    scenario = (path.parent / table["scenario"]).resolve()
+    if not scenario.is_file():
+        raise ScenarioError(where, "study.scenario", f"no such scenario file: {scenario}")
+    parameters = ranges.parse(raw.get("parameters", {}), PARAMETER, "base", where)
+    quantities = {n: validate_table(QUANTITY, q, where, f"quantities.{n}") for n, q in raw.get("quantities", {}).items()}
+    if not quantities:
+        raise ScenarioError(where, "quantities", "no quantity: add [quantities.NAME] probe/reduce")
+    quantity = table["quantity"] or next(iter(quantities))
+    if quantity not in quantities:
+        raise ScenarioError(where, "study.quantity", f"unknown quantity {quantity!r}; defined: {', '.join(quantities)}")
+    return Study(path, table, scenario, sets, parameters, quantities, quantity)
+
+
+def base_values(study: Study, registry) -> list[float]:
+    """Each parameter's base value: given, else the scenario's (validated through a load)."""
+    scenario = sc.load(study.scenario, registry, list(study.sets))
+    return [ranges.with_nominal(p, scenario, str(study.source), "base").nominal for p in study.parameters]
