@@ -7,11 +7,12 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Mapping
-
-from mpi4py import MPI
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from poroframe.core.parameter import Parameter
+
+if TYPE_CHECKING:                 # no MPI initialisation at import: the core is imported by
+    from mpi4py import MPI        # processes that only start MPI runs
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
-from poroframe.errors import ScenarioError
+from poroframe.errors import PluginError, ScenarioError
 
 REQUIRED = object()  # sentinel default: the scenario must give a value
 
@@ -135,6 +135,9 @@ def validate_table(parameters: tuple[Parameter, ...], table: Mapping[str, Any], 
     Returns a read-only mapping.
     """
     by_name = {p.name: p for p in parameters}
+    if len(by_name) != len(parameters):        # the second one's value would silently win
+        twice = sorted({p.name for p in parameters if sum(q.name == p.name for q in parameters) > 1})
+        raise PluginError(f"[{where}]: parameters declared twice: {', '.join(twice)}")
     for key in table:
         if key not in by_name and key not in extra:
             raise unknown_key(source, where, key, list(by_name) + list(extra))

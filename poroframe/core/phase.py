@@ -1,20 +1,15 @@
-"""The phase contract: what a phase plugin declares and contributes.
-
-A plugin registers a :class:`PhaseType` (name, parameters, law slots, a ``build`` function).
-Once the scenario is validated the core calls ``build(parameters, laws)`` and receives a
-:class:`Phase`: plain data listing the fields the phase adds, the state laws it provides
-(and which it requires), its residual terms, natural boundary conditions, initial values,
-internal variables and outputs. Nothing here touches DOLFINx: the UFL is built later by the
-core, through the ``build`` callables, each of which receives a :class:`poroframe.core.state.State`
-restricted to the laws it declared in ``requires``.
-"""
+"""The phase contract: the plain data a phase plugin declares (a PhaseType) and contributes to a
+run (a Phase)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
+from poroframe.core.law import Law, LawSlot
 from poroframe.core.parameter import Parameter
+
+ConstitutiveLaw = Law   # the former name of a law (a state quantity was then called "Law")
 
 SCALAR, VECTOR = "scalar", "vector"
 COMPONENTS = ("x", "y", "z")
@@ -45,13 +40,14 @@ class Field:
 
 
 @dataclass(frozen=True)
-class Law:
-    """A named state law: a UFL expression that other phases use by name.
+class StateQuantity:
+    """A named state quantity: a UFL expression that phases share by name.
 
-    ``build(state)`` returns the expression; ``state`` answers ``field``, ``law`` (only for the
-    names in ``requires``), ``parameter`` and ``previous``. ``overrides`` declares that this law
-    replaces another phase's law of the same name (e.g. the cells redefine the solid pressure);
-    without it, two providers of one name are an error.
+    ``build(state)`` returns the expression; ``state`` (a :class:`poroframe.core.state.State`)
+    answers ``field``, ``quantity`` (only for the names in ``requires``), ``previous``, ``test``
+    and ``measures``. ``overrides`` declares that this quantity replaces another phase's of the
+    same name (e.g. the cells redefine the solid pressure); without it, two providers of one
+    name are an error. A quantity's name is never the kind of a law.
     """
 
     name: str
@@ -66,8 +62,9 @@ class Law:
 class Term:
     """A residual term ``build(state) -> ufl.Form`` of the equation tested by field ``equation``.
 
-    ``optional`` names laws the term uses when some selected phase provides them
-    (``state.has_law(name)`` tells); their absence is not an error.
+    ``requires`` names the state quantities it uses; ``optional`` those it uses when some
+    selected phase provides them (``state.has_quantity(name)`` tells); their absence is not an
+    error.
     """
 
     equation: str
@@ -95,7 +92,7 @@ class NaturalCondition:
 
 @dataclass(frozen=True)
 class Initial:
-    """Initial value of a field [its unit], a constant. ``overrides`` as for :class:`Law`."""
+    """Initial value of a field [its unit], a constant. ``overrides`` as for :class:`StateQuantity`."""
 
     field: str
     value: float
@@ -104,13 +101,14 @@ class Initial:
 
 @dataclass(frozen=True)
 class InternalVariable:
-    """A quantity stored between steps and updated after each converged step.
+    """A variable stored between steps and updated after each converged step.
 
     During a step ``state.field(name)`` is the value after the previous step; after the step the
     core interpolates ``update(state)`` (built with the new unknowns) into it. Discretised as
-    discontinuous Lagrange of ``degree``. ``law`` is the state law through which the phase
-    exposes it: the core creates the variable only when that law (or the variable itself, as a
-    probe or output) is used by the run, so a scene pays for no internal state it does not need.
+    discontinuous Lagrange of ``degree``. ``quantity`` is the state quantity through which the
+    phase exposes it: the core creates the variable only when that quantity (or the variable
+    itself, as a probe or output) is used by the run, so a scene pays for no internal state it
+    does not need.
     """
 
     name: str
@@ -118,18 +116,19 @@ class InternalVariable:
     description: str
     initial: float
     update: Callable[[Any], Any]
-    law: str
+    quantity: str
     requires: tuple[str, ...] = ()
     degree: int = 0
 
 
 @dataclass(frozen=True)
 class Output:
-    """A named quantity for probes and field output, built from the state.
+    """A named output for probes and field output, built from the state.
 
-    ``rate``: the quantity is a rate over the step that uses the previous state (a storage term
-    of a balance); its probes are evaluated after the solve and before the state advances (same
-    mesh, same previous state as the residual), so that balances close to the Newton tolerance.
+    ``requires`` names the state quantities it uses. ``rate``: the output is a rate over the
+    step that uses the previous state (a storage term of a balance); its probes are evaluated
+    after the solve and before the state advances (same mesh, same previous state as the
+    residual), so that balances close to the Newton tolerance.
     ``quadrature``: form metadata for the integrals of its probes (e.g. the vertex rule of a
     lumped term), so that they integrate exactly as the residual does.
     """
@@ -149,7 +148,7 @@ class Phase:
 
     name: str
     fields: tuple[Field, ...] = ()
-    laws: tuple[Law, ...] = ()
+    quantities: tuple[StateQuantity, ...] = ()
     terms: tuple[Term, ...] = ()
     natural_conditions: tuple[NaturalCondition, ...] = ()
     initial: tuple[Initial, ...] = ()
@@ -159,21 +158,18 @@ class Phase:
 
 
 @dataclass(frozen=True)
-class LawSlot:
-    """A phase parameter that names a registered :class:`ConstitutiveLaw` of ``kind``."""
-
-    key: str
-    kind: str
-    default: str
-    description: str
-
-
-@dataclass(frozen=True)
 class PhaseType:
     """What a plugin registers: ``build(parameters, laws) -> Phase``.
 
-    ``parameters`` are validated against ``parameters`` (plus the chosen laws' own parameters);
-    ``laws`` maps each slot key to the object the chosen law's ``build`` returned.
+    Once the scenario is validated the core calls ``build`` with the phase's ``parameters``
+    (plus the chosen laws' own parameters) and ``laws``, which maps each slot key to what the
+    chosen :class:`Law`'s ``build`` returned (checked against the slot's contract). The
+    :class:`Phase` it returns is plain data: fields, state quantities (provided, and required
+    by each build callable), residual terms, natural conditions, initial values, internal
+    variables and outputs. Nothing here touches DOLFINx: the UFL is built later by the core,
+    through the ``build`` callables, each of which receives a
+    :class:`poroframe.core.state.State` restricted to the quantities it declared in
+    ``requires``.
     """
 
     name: str
@@ -184,16 +180,3 @@ class PhaseType:
     check: Callable[[Mapping[str, Any]], list[tuple[str, str]]] = lambda parameters: []
     """``check(parameters)`` -> [(key, what is wrong)] for constraints between parameters."""
 
-
-@dataclass(frozen=True)
-class ConstitutiveLaw:
-    """A swappable constitutive law: ``build(parameters)`` returns what the phase's slot expects.
-
-    For ``solid.stress`` that is a function ``stress(u) -> UFL tensor`` [Pa].
-    """
-
-    kind: str
-    name: str
-    description: str
-    parameters: tuple[Parameter, ...]
-    build: Callable[[Mapping[str, Any]], Any]

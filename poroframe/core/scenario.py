@@ -1,12 +1,5 @@
-"""Scenario TOML: parsed once into frozen, typed objects, validated against the plugins' schemas.
-
-Top-level tables: ``metadata``, ``geometry``, ``discretisation``, ``phases``, ``boundary``,
-``curves``, ``time``, ``solver``, ``probes``, ``output``, ``checkpoint``. Every key is checked (unknown keys
-get a did-you-mean); the values of plugin tables are checked against the parameters the
-plugins declare. Validation of what depends on the selected phases (boundary keys, probe
-quantities, state laws) is done by :func:`poroframe.core.model.prepare`, still before any mesh or
-form is built.
-"""
+"""Scenario TOML: read once (with ``extends`` and ``--set``) and validated against the plugins'
+schemas into frozen, typed objects."""
 
 from __future__ import annotations
 
@@ -17,7 +10,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
-from poroframe.errors import ScenarioError
+from poroframe.errors import PluginError, ScenarioError
 from poroframe.core.load import INTERPOLATIONS, Curve, Value
 from poroframe.core.parameter import REQUIRED, Parameter, did_you_mean, unknown_key, validate_table
 from poroframe.core.plugin import Registry
@@ -151,7 +144,7 @@ class PhaseSpec:
 
     name: str
     parameters: Mapping[str, Any]
-    laws: Mapping[str, str]          # slot key -> chosen constitutive law name
+    laws: Mapping[str, str]          # slot key -> chosen law name
 
 
 @dataclass(frozen=True)
@@ -330,11 +323,29 @@ def value_spec(value: Any, curves: Mapping[str, Curve], source: str, where: str)
     return Value(curves[name], float(scale), f"{scale:g}*{name}" if scale != 1 else name)
 
 
+def _law_parameters(name: str, phase_type, chosen: Mapping[str, Any]) -> tuple[Parameter, ...]:
+    """The chosen laws' parameters; one that shares a name with a parameter (or slot key) of the
+    phase, or with a parameter of another of its laws, is a PluginError naming both."""
+    owner = {p.name: f"phase {name!r}" for p in phase_type.parameters}
+    owner.update({s.key: f"phase {name!r} (its slot key)" for s in phase_type.slots})
+    out: list[Parameter] = []
+    for slot in phase_type.slots:
+        law = chosen[slot.key]
+        for p in law.parameters:
+            if p.name in owner:
+                raise PluginError(f"phase {name!r}: parameter {p.name!r} of law {law.name!r} "
+                                  f"(kind {law.kind!r}, slot {slot.key!r}) has the name of a parameter "
+                                  f"of {owner[p.name]}; the value of one would silently set the other: "
+                                  "rename one of them")
+            owner[p.name] = f"law {law.name!r} (kind {law.kind!r}, slot {slot.key!r})"
+            out.append(p)
+    return tuple(out)
+
+
 def _phase(name: str, table: Mapping, registry: Registry, blame: _Blame) -> PhaseSpec:
     where = f"phases.{name}"
     phase_type = registry.phases[name]
-    chosen: dict[str, str] = {}
-    law_parameters: list[Parameter] = []
+    chosen = {}
     for slot in phase_type.slots:
         options = registry.laws_of_kind(slot.kind)
         law_name = table.get(slot.key, slot.default)
@@ -342,47 +353,16 @@ def _phase(name: str, table: Mapping, registry: Registry, blame: _Blame) -> Phas
             raise ScenarioError(blame(f"{where}.{slot.key}"), f"{where}.{slot.key}",
                                 f"unknown {slot.kind} law {law_name!r}; registered: "
                                 f"{', '.join(sorted(options)) or 'none'}")
-        chosen[slot.key] = law_name
-        law_parameters.extend(options[law_name].parameters)
-    parameters = tuple(phase_type.parameters) + tuple(law_parameters)
+        chosen[slot.key] = options[law_name]
+    parameters = tuple(phase_type.parameters) + _law_parameters(name, phase_type, chosen)
     values = validate_table(parameters, table, blame(where), where,
                             extra=tuple(s.key for s in phase_type.slots))
     for key, message in phase_type.check(values):
         raise ScenarioError(blame(f"{where}.{key}"), f"{where}.{key}", message)
-    return PhaseSpec(name, values, MappingProxyType(chosen))
+    return PhaseSpec(name, values, MappingProxyType({key: law.name for key, law in chosen.items()}))
 
 
-def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] = ()) -> Scenario:
-    """Validate the TOML content ``raw`` (from file ``source``) into a :class:`Scenario`."""
-    blame = _Blame(source, overridden)
-    for key in raw:
-        if key not in TOP_LEVEL:
-            raise unknown_key(blame(key), "", key, TOP_LEVEL)
-    if "sweep" in raw:
-        raise ScenarioError(blame("sweep"), "sweep", "a sweep is expanded by poroframe.studies.sweep.load_all "
-                                                     "before parsing")
-    metadata = validate_table(METADATA, _table(raw, "metadata", blame), blame("metadata"), "metadata")
-
-    # geometry
-    g = dict(_table(raw, "geometry", blame))
-    kind = g.pop("kind", None)
-    if kind is None:
-        raise ScenarioError(blame("geometry.kind"), "geometry.kind",
-                            f"missing; allowed: {', '.join(sorted(registry.geometries))}")
-    if kind not in registry.geometries:
-        raise ScenarioError(
-            blame("geometry.kind"), "geometry.kind",
-            f"unknown geometry kind {kind!r}; registered: {', '.join(sorted(registry.geometries))}")
-    gtype = registry.geometries[kind]
-    motion = Parameter("motion", "-", "fixed", "mesh motion", str, choices=MOTIONS).validate(
-        g.pop("motion", "fixed"), blame("geometry.motion"), "geometry.motion")
-    gparams = validate_table(gtype.parameters, g, blame("geometry"), "geometry")
-    geometry = GeometrySpec(kind, gparams, motion)
-
-    discretisation = validate_table(DISCRETISATION, _table(raw, "discretisation", blame),
-                                    blame("discretisation"), "discretisation")
-
-    # phases
+def _phases(raw: Mapping, registry: Registry, blame: _Blame) -> tuple[PhaseSpec, ...]:
     phases_raw = _table(raw, "phases", blame)
     if not phases_raw:
         raise ScenarioError(blame("phases"), "phases",
@@ -397,10 +377,26 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
         if not isinstance(table, dict):
             raise ScenarioError(blame(f"phases.{name}"), f"phases.{name}", f"expected a table, got {table!r}")
         phases.append(_phase(name, table, registry, blame))
+    return tuple(phases)
 
-    # curves, then everything that may refer to them
-    curves = {name: _curve(name, _table(raw["curves"], name, blame, f"curves.{name}"), blame)
-              for name in _table(raw, "curves", blame)}
+
+def _geometry(raw: Mapping, registry: Registry, blame: _Blame) -> GeometrySpec:
+    g = dict(_table(raw, "geometry", blame))
+    kind = g.pop("kind", None)
+    if kind is None:
+        raise ScenarioError(blame("geometry.kind"), "geometry.kind",
+                            f"missing; allowed: {', '.join(sorted(registry.geometries))}")
+    if kind not in registry.geometries:
+        raise ScenarioError(
+            blame("geometry.kind"), "geometry.kind",
+            f"unknown geometry kind {kind!r}; registered: {', '.join(sorted(registry.geometries))}")
+    gtype = registry.geometries[kind]
+    motion = Parameter("motion", "-", "fixed", "mesh motion", str, choices=MOTIONS).validate(
+        g.pop("motion", "fixed"), blame("geometry.motion"), "geometry.motion")
+    return GeometrySpec(kind, validate_table(gtype.parameters, g, blame("geometry"), "geometry"), motion)
+
+
+def _boundary(raw: Mapping, curves: Mapping[str, Curve], blame: _Blame) -> tuple[BoundarySpec, ...]:
     boundary = []
     for region, table in _table(raw, "boundary", blame).items():
         where = f"boundary.{region}"
@@ -409,7 +405,10 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
         for key, value in table.items():
             boundary.append(BoundarySpec(region, key, value_spec(value, curves, blame(f"{where}.{key}"),
                                                                  f"{where}.{key}")))
+    return tuple(boundary)
 
+
+def _time(raw: Mapping, blame: _Blame) -> Mapping[str, Any]:
     time = validate_table(TIME, _table(raw, "time", blame), blame("time"), "time")
     if time["end"] <= time["start"]:
         raise ScenarioError(blame("time.end"), "time.end",
@@ -420,14 +419,20 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     if time["dt"] > time["end"] - time["start"]:
         raise ScenarioError(blame("time.dt"), "time.dt",
                             f"dt ({time['dt']:g} s) is longer than the simulated interval")
+    return time
 
-    solver_raw = _table(raw, "solver", blame)
-    solver = validate_table(SOLVER, solver_raw, blame("solver"), "solver", extra=SOLVER_EXTRA)
+
+def _solver(raw: Mapping, blame: _Blame) -> tuple[Mapping[str, Any], Mapping[str, Any]]:
+    """The ``[solver]`` table and its raw PETSc options."""
+    solver = validate_table(SOLVER, _table(raw, "solver", blame), blame("solver"), "solver", extra=SOLVER_EXTRA)
     petsc = solver.get("petsc", {})
     if not isinstance(petsc, dict) or not all(isinstance(v, (str, int, float, bool)) for v in petsc.values()):
         raise ScenarioError(blame("solver.petsc"), "solver.petsc",
                             "expected a table of PETSc options (name = string, number or boolean)")
+    return solver, MappingProxyType(dict(petsc))
 
+
+def _probes(raw: Mapping, blame: _Blame) -> tuple[ProbeSpec, ...]:
     probes = []
     for name, table in _table(raw, "probes", blame).items():
         where = f"probes.{name}"
@@ -436,13 +441,24 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
         values = validate_table(PROBE, table, blame(where), where)
         probes.append(ProbeSpec(name, values["quantity"], values["region"], values["reduce"],
                                 values["relative_to_time"], values["accumulate"]))
+    return tuple(probes)
 
+
+@dataclass(frozen=True)
+class _Output:
+    table: Mapping[str, Any]
+    fields: tuple[str, ...] | None
+    snapshots: tuple[float, ...]
+    slices: Mapping[str, Mapping[str, Any]]
+
+
+def _output(raw: Mapping, time: Mapping[str, Any], blame: _Blame) -> _Output:
+    """``[output]``: its table, field list, snapshot times (up to the end) and slices."""
     output = validate_table(OUTPUT, _table(raw, "output", blame), blame("output"), "output",
                             extra=OUTPUT_EXTRA)
     fields = output.get("fields")
     if fields is not None and (not isinstance(fields, list) or not all(isinstance(f, str) for f in fields)):
         raise ScenarioError(blame("output.fields"), "output.fields", "expected a list of names")
-
     snapshots = output.get("snapshots", [])
     if not isinstance(snapshots, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                                    and time["start"] < v for v in snapshots):
@@ -459,14 +475,44 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     if slices and not output.get("snapshots"):
         raise ScenarioError(blame("output.slices"), "output.slices", "slices are drawn at the snapshot "
                             "times: set output.snapshots")
+    return _Output(output, tuple(fields) if fields is not None else None,
+                   tuple(sorted(float(v) for v in snapshots)), MappingProxyType(slices))
+
+
+def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] = ()) -> Scenario:
+    """Validate the TOML content ``raw`` (from file ``source``) into a :class:`Scenario`.
+
+    Every key is checked (unknown keys get a did-you-mean); the values of plugin tables are
+    checked against the parameters the plugins declare. What depends on the selected phases
+    (boundary keys, probe quantities, state quantities) is checked by
+    :func:`poroframe.core.model.prepare`, still before any mesh or form is built.
+    """
+    blame = _Blame(source, overridden)
+    for key in raw:
+        if key not in TOP_LEVEL:
+            raise unknown_key(blame(key), "", key, TOP_LEVEL)
+    if "sweep" in raw:
+        raise ScenarioError(blame("sweep"), "sweep", "a sweep is expanded by poroframe.studies.sweep.load_all "
+                                                     "before parsing")
+    metadata = validate_table(METADATA, _table(raw, "metadata", blame), blame("metadata"), "metadata")
+    geometry = _geometry(raw, registry, blame)
+    discretisation = validate_table(DISCRETISATION, _table(raw, "discretisation", blame),
+                                    blame("discretisation"), "discretisation")
+    phases = _phases(raw, registry, blame)
+    # curves, then everything that may refer to them
+    curves = {name: _curve(name, _table(raw["curves"], name, blame, f"curves.{name}"), blame)
+              for name in _table(raw, "curves", blame)}
+    boundary = _boundary(raw, curves, blame)
+    time = _time(raw, blame)
+    solver, petsc = _solver(raw, blame)
+    probes = _probes(raw, blame)
+    output = _output(raw, time, blame)
     checkpoint = validate_table(CHECKPOINT, _table(raw, "checkpoint", blame), blame("checkpoint"),
                                 "checkpoint")
-    return Scenario(source, MappingProxyType(raw), metadata, geometry, discretisation, tuple(phases),
-                    tuple(boundary), MappingProxyType(curves), time, solver,
-                    MappingProxyType(dict(petsc)), tuple(probes),
-                    tuple(fields) if fields is not None else None, output,
-                    tuple(sorted(float(v) for v in snapshots)), MappingProxyType(slices),
-                    MappingProxyType(checkpoint), tuple(overridden))
+    return Scenario(source, MappingProxyType(raw), metadata, geometry, discretisation, phases,
+                    boundary, MappingProxyType(curves), time, solver, petsc, probes, output.fields,
+                    output.table, output.snapshots, output.slices, MappingProxyType(checkpoint),
+                    tuple(overridden))
 
 
 def load(path: str | Path, registry: Registry, overrides: Sequence[str] = ()) -> Scenario:

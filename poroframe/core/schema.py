@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from poroframe.core import scenario as sc
+from poroframe.core.law import LawSlot, fields_of, members
 from poroframe.core.parameter import REQUIRED, Parameter
 from poroframe.core.plugin import Registry
 
@@ -13,6 +16,35 @@ def _rows(parameters: tuple[Parameter, ...]) -> list[str]:
         default = "required" if p.default is REQUIRED else repr(p.default)
         rows.append(f"| `{p.name}` | {p.unit} | {default} | {p.allowed()} | {p.description} |")
     return rows
+
+
+def contract(slot: LawSlot) -> list[str]:
+    """What a slot's law must build: the contract's name, each method's signature and the fields
+    (with units) of the dataclasses they return."""
+    if slot.contract is None:
+        return []
+    c = slot.contract
+    summary = (c.__doc__ or "").strip().split("\n\n")[0].replace("\n", " ")
+    summary = summary[:1].lower() + summary[1:]
+    out = [f"Contract `{c.__name__}`{': ' + summary if summary else '.'} The chosen law's build returns "
+           "an object `law` used as:", ""]
+    for m in members(c):
+        call = "law" if m.name == "__call__" else f"law.{m.name}"
+        out.append(f"- `{call}{m.signature}`: {m.doc}")
+        if dataclasses.is_dataclass(m.returns):
+            fields = "; ".join(f"`{name}` [{unit}] {text}" for name, unit, text in fields_of(m.returns))
+            out.append(f"  - `{m.returns.__name__}` (frozen dataclass): {fields}")
+    return out + [""]
+
+
+def _phase(name: str, phase_type, registry: Registry) -> list[str]:
+    out = [f"### [phases.{name}]", "", phase_type.description, "", *_rows(phase_type.parameters), ""]
+    for slot in phase_type.slots:
+        out += [f"`{slot.key}` (default `{slot.default}`, law kind `{slot.kind}`): {slot.description}.", "",
+                *contract(slot), "One of:", ""]
+        for law_name, law in sorted(registry.laws_of_kind(slot.kind).items()):
+            out += [f"- `{law_name}`: {law.description}", "", *_rows(law.parameters), ""]
+    return out
 
 
 def reference(registry: Registry) -> str:
@@ -45,10 +77,6 @@ def reference(registry: Registry) -> str:
     for name, g in sorted(registry.geometries.items()):
         out += [f"### kind = \"{name}\"", "", g.description, "", *_rows(g.parameters), ""]
     out += ["## [phases.NAME]", ""]
-    for name, ph in sorted(registry.phases.items()):
-        out += [f"### [phases.{name}]", "", ph.description, "", *_rows(ph.parameters), ""]
-        for slot in ph.slots:
-            out += [f"`{slot.key}` (default `{slot.default}`): {slot.description}; one of:", ""]
-            for law_name, law in sorted(registry.laws_of_kind(slot.kind).items()):
-                out += [f"- `{law_name}`: {law.description}", "", *_rows(law.parameters), ""]
+    for name, phase_type in sorted(registry.phases.items()):
+        out += _phase(name, phase_type, registry)
     return "\n".join(out)

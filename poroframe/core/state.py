@@ -1,10 +1,5 @@
-"""State laws: resolved in one place, then evaluated lazily through a restricted view.
-
-:func:`resolve_laws` runs at start-up, before any mesh or form exists: it picks one provider per
-law name (a declared override wins over the base law), and fails on a missing, duplicated or
-circular law, naming the phases involved. :class:`State` is what every ``build`` callable of a
-phase receives: it answers only the laws that callable declared in ``requires``.
-"""
+"""State quantities: one provider chosen per name at start-up, then built lazily through
+restricted views."""
 
 from __future__ import annotations
 
@@ -14,21 +9,21 @@ from types import MappingProxyType
 from typing import Any, Iterable, Mapping, Sequence
 
 from poroframe.errors import PluginError
-from poroframe.core.phase import Law, Phase
+from poroframe.core.phase import Phase, StateQuantity
 
 
 @dataclass(frozen=True)
 class Provided:
-    """The law chosen for a name and the phase it comes from."""
+    """The state quantity chosen for a name and the phase it comes from."""
 
-    law: Law
+    quantity: StateQuantity
     phase: str
 
 
 def _consumers(phases: Sequence[Phase], resolved: Mapping[str, Provided]):
-    """(who, requires) for everything that will be built: chosen laws, terms, outputs, ..."""
+    """(who, requires) for everything that will be built: chosen quantities, terms, outputs, ..."""
     for name, provided in resolved.items():
-        yield f"law {name!r} of phase {provided.phase!r}", provided.law.requires
+        yield f"state quantity {name!r} of phase {provided.phase!r}", provided.quantity.requires
     for phase in phases:
         for term in phase.terms:
             yield f"a term of equation {term.equation!r} in phase {phase.name!r}", term.requires
@@ -38,65 +33,61 @@ def _consumers(phases: Sequence[Phase], resolved: Mapping[str, Provided]):
             yield f"internal variable {var.name!r} of phase {phase.name!r}", var.requires
 
 
-def resolve_laws(phases: Sequence[Phase], known_providers: Mapping[str, Iterable[str]] | None = None
-                 ) -> Mapping[str, Provided]:
-    """Choose one provider per state law and check that every requirement is met.
-
-    Args:
-        phases: the selected phases.
-        known_providers: optional hint, law name -> phase types that could provide it, used in
-            the message for a missing law.
-
-    Raises:
-        PluginError: listing every missing, duplicated, ambiguous-override or circular law.
-    """
-    by_name: dict[str, list[tuple[str, Law]]] = defaultdict(list)
+def _choose(phases: Sequence[Phase]) -> dict[str, Provided]:
+    """One provider per name: the only one, or the one that declares an override."""
+    by_name: dict[str, list[tuple[str, StateQuantity]]] = defaultdict(list)
     for phase in phases:
-        for law in phase.laws:
-            by_name[law.name].append((phase.name, law))
-
+        for quantity in phase.quantities:
+            by_name[quantity.name].append((phase.name, quantity))
     problems: list[str] = []
     resolved: dict[str, Provided] = {}
     for name, providers in by_name.items():
-        base = [p for p, law in providers if not law.overrides]
-        over = [(p, law) for p, law in providers if law.overrides]
+        base = [p for p, q in providers if not q.overrides]
+        over = [(p, q) for p, q in providers if q.overrides]
         if len(base) > 1:
-            problems.append(f"state law {name!r} is provided by phases {' and '.join(map(repr, base))}; "
+            problems.append(f"state quantity {name!r} is provided by phases {' and '.join(map(repr, base))}; "
                             "exactly one may provide it, others must declare an override")
         elif len(over) > 1:
-            problems.append(f"state law {name!r} is overridden by phases "
+            problems.append(f"state quantity {name!r} is overridden by phases "
                             f"{' and '.join(repr(p) for p, _ in over)}; at most one may override it")
         elif over and not base:
-            problems.append(f"phase {over[0][0]!r} overrides state law {name!r}, "
+            problems.append(f"phase {over[0][0]!r} overrides state quantity {name!r}, "
                             "but no selected phase provides it")
         else:
-            phase, law = over[0] if over else next((p, l) for p, l in providers if not l.overrides)
-            resolved[name] = Provided(law, phase)
+            phase, quantity = over[0] if over else next((p, q) for p, q in providers if not q.overrides)
+            resolved[name] = Provided(quantity, phase)
     if problems:
         raise PluginError("; ".join(problems))
+    return resolved
 
+
+def _check_requirements(phases: Sequence[Phase], resolved: Mapping[str, Provided],
+                        known_providers: Mapping[str, Iterable[str]] | None) -> None:
+    problems = []
     for who, requires in _consumers(phases, resolved):
         for name in requires:
             if name not in resolved:
                 hint = ""
                 if known_providers and known_providers.get(name):
                     hint = f" (provided by phase {', '.join(sorted(known_providers[name]))})"
-                problems.append(f"{who} requires state law {name!r}, which no selected phase "
+                problems.append(f"{who} requires state quantity {name!r}, which no selected phase "
                                 f"provides{hint}")
     if problems:
         raise PluginError("; ".join(problems))
 
-    # Circular laws: depth-first search over the chosen laws' requirements.
+
+def _check_cycles(resolved: Mapping[str, Provided]) -> None:
+    """Depth-first search over the chosen quantities' requirements."""
     WHITE, GREY, BLACK = 0, 1, 2
     colour = dict.fromkeys(resolved, WHITE)
 
     def visit(name: str, path: list[str]) -> None:
         colour[name] = GREY
-        for dep in resolved[name].law.requires:
+        for dep in resolved[name].quantity.requires:
             if colour[dep] == GREY:
                 cycle = path[path.index(dep):] + [dep] if dep in path else [name, dep]
                 chain = " -> ".join(f"{n} ({resolved[n].phase})" for n in cycle)
-                raise PluginError(f"circular state laws: {chain}")
+                raise PluginError(f"circular state quantities: {chain}")
             if colour[dep] == WHITE:
                 visit(dep, path + [dep])
         colour[name] = BLACK
@@ -104,23 +95,48 @@ def resolve_laws(phases: Sequence[Phase], known_providers: Mapping[str, Iterable
     for name in resolved:
         if colour[name] == WHITE:
             visit(name, [name])
+
+
+def resolve_quantities(phases: Sequence[Phase], known_providers: Mapping[str, Iterable[str]] | None = None
+                       ) -> Mapping[str, Provided]:
+    """Choose one provider per state quantity and check that every requirement is met.
+
+    Runs at start-up, before any mesh or form exists.
+
+    Args:
+        phases: the selected phases.
+        known_providers: optional hint, quantity name -> phase types that could provide it, used
+            in the message for a missing quantity.
+
+    Raises:
+        PluginError: listing every missing, duplicated, ambiguous-override or circular quantity,
+            naming the phases involved.
+    """
+    resolved = _choose(phases)
+    _check_requirements(phases, resolved, known_providers)
+    _check_cycles(resolved)
     return MappingProxyType(resolved)
+
+
+resolve_laws = resolve_quantities   # the former name
 
 
 class State:
     """A read-only view of the discrete state for the ``build`` callables of phases.
 
     ``field(name)`` is the unknown (or internal variable) at the level of this view;
-    ``previous`` is the same view at the previous time step; ``law(name)`` builds (once, then
-    cached) the resolved law, and is refused for names the caller did not declare.
+    ``previous`` is the same view at the previous time step; ``quantity(name)`` builds (once,
+    then cached) the resolved state quantity, and is refused for names the caller did not
+    declare in ``requires``.
     """
 
     def __init__(self, *, fields: Mapping[str, Any], previous_fields: Mapping[str, Any],
-                 laws: Mapping[str, Provided], tests: Mapping[str, Any], measures: Any,
-                 allowed: frozenset[str] | None = None, level: str = "current",
-                 cache: dict | None = None, who: str = "the core"):
+                 quantities: Mapping[str, Provided] | None = None, tests: Mapping[str, Any],
+                 measures: Any, allowed: frozenset[str] | None = None, level: str = "current",
+                 cache: dict | None = None, who: str = "the core", laws: Mapping[str, Provided] | None = None):
         self._fields, self._previous_fields = fields, previous_fields
-        self._laws, self._tests, self._measures = laws, tests, measures
+        self._quantities = quantities if quantities is not None else (laws or {})   # laws=: former name
+        self._tests, self._measures = tests, measures
         self._allowed, self._level, self._who = allowed, level, who
         self._cache = {} if cache is None else cache
 
@@ -132,27 +148,31 @@ class State:
             raise PluginError(f"{self._who} asked for field {name!r}; fields present: "
                               f"{', '.join(sorted(self._fields))}") from None
 
-    def has_law(self, name: str) -> bool:
-        """Whether law ``name`` is provided in this run (for optional requirements)."""
-        return name in self._laws
+    def has_quantity(self, name: str) -> bool:
+        """Whether state quantity ``name`` is provided in this run (for optional requirements)."""
+        return name in self._quantities
 
-    def law(self, name: str):
+    def quantity(self, name: str):
+        """The state quantity ``name`` at the level of this view (declared in ``requires``)."""
         if self._allowed is not None and name not in self._allowed:
-            raise PluginError(f"{self._who} uses state law {name!r} without declaring it in "
+            raise PluginError(f"{self._who} uses state quantity {name!r} without declaring it in "
                               f"'requires' (declared: {', '.join(sorted(self._allowed)) or 'none'})")
         key = (self._level, name)
         if key not in self._cache:
-            provided = self._laws[name]
-            view = self._view(provided.law.requires, self._level, f"law {name!r} of phase {provided.phase!r}")
-            self._cache[key] = provided.law.build(view)
+            provided = self._quantities[name]
+            view = self._view(provided.quantity.requires, self._level,
+                              f"state quantity {name!r} of phase {provided.phase!r}")
+            self._cache[key] = provided.quantity.build(view)
         return self._cache[key]
+
+    law, has_law = quantity, has_quantity     # the former names
 
     @property
     def previous(self) -> "State":
         if self._level == "previous":
             raise PluginError(f"{self._who} asked for the state before the previous step")
         return State(fields=self._previous_fields, previous_fields=self._previous_fields,
-                     laws=self._laws, tests=self._tests, measures=self._measures,
+                     quantities=self._quantities, tests=self._tests, measures=self._measures,
                      allowed=self._allowed, level="previous", cache=self._cache, who=self._who)
 
     def test(self, name: str):
@@ -166,11 +186,10 @@ class State:
     # --- what the core uses ----------------------------------------------------------
     def _view(self, requires: Iterable[str], level: str, who: str) -> "State":
         return State(fields=self._fields if level == "current" else self._previous_fields,
-                     previous_fields=self._previous_fields, laws=self._laws, tests=self._tests,
-                     measures=self._measures, allowed=frozenset(requires), level=level,
-                     cache=self._cache, who=who)
+                     previous_fields=self._previous_fields, quantities=self._quantities,
+                     tests=self._tests, measures=self._measures, allowed=frozenset(requires),
+                     level=level, cache=self._cache, who=who)
 
     def restricted(self, requires: Iterable[str], who: str) -> "State":
-        """The view handed to one build callable: only its declared laws."""
+        """The view handed to one build callable: only its declared quantities."""
         return self._view(requires, self._level, who)
-

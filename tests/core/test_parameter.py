@@ -31,3 +31,11 @@ def test_table_defaults_required_and_unknown():
 
 def test_int_accepts_integral_float():
     assert N.validate(4.0, "f", "n") == 4 and isinstance(N.validate(4.0, "f", "n"), int)
+
+
+def test_a_parameter_declared_twice_is_an_error():
+    from poroframe.errors import PluginError
+
+    twice = (Parameter("k", "m^2", 1.0, "first"), Parameter("k", "m^2", 2.0, "second"))
+    with pytest.raises(PluginError, match=r"\[phases.x\]: parameters declared twice: k"):
+        validate_table(twice, {}, "test.toml", "phases.x")

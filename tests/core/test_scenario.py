@@ -64,7 +64,7 @@ CASES = [
     ("bad-interpolation", edit(BASE, 'interpolation = "half_cosine"', 'interpolation = "cosine"'), [],
      ["[curves.load.interpolation]", "one of 'linear', 'half_cosine', 'step'"]),
     ("incompatible-phases", drop(BASE, "[phases.solid]", "stress_law", "E =", "nu ="), [],
-     ["requires state law 'solid.volumetric_strain'", "provided by phase solid"]),
+     ["requires state quantity 'solid.volumetric_strain'", "provided by phase solid"]),
     ("bad-set-syntax", None, ["time.dt"], ["expected TABLE.KEY=VALUE"]),
     ("unknown-output-field", None, ['output.fields=["u", "p"]'], ["[output.fields]", "unknown field 'p'"]),
     ("sweep-not-a-list", BASE + '\n[sweep]\n"phases.solid.E" = 5000.0\n', [], ["[sweep.phases.solid.E]", "non-empty list"]),
@@ -87,7 +87,7 @@ def test_malformed_scenario(tmp_path, capsys, monkeypatch, name, text, sets, wor
     err = capsys.readouterr().err
     for w in words:
         assert w in err, f"{w!r} not in {err!r}"
-    if "--set" not in err and "not valid TOML" not in err and "requires state law" not in err \
+    if "--set" not in err and "not valid TOML" not in err and "requires state quantity" not in err \
             and "two Dirichlet" not in err:
         assert str(path) in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"], "something was written"

@@ -11,8 +11,8 @@ Two regimes, set by the dimensionless mobility k·Δt/h² of the pressure equati
 The source terms are the phases' own residual terms evaluated on the exact fields (at t_{n+1}
 and t_n, with the solver's Δt), added by a test-only plugin phase ``mms``: the discrete
 problem's exact solution is then the exact fields at every time level, and what remains is the
-spatial error. Every term of every phase is exercised, with its real state laws (ε_b(p_s − p_b),
-C_ep, k_b(ε_b)).
+spatial error. Every term of every phase is exercised, with its real laws and state quantities
+(ε_b(p_s − p_b), C_ep, k_b(ε_b)).
 """
 
 import math
@@ -107,12 +107,12 @@ def exact(x, t):
             "p_b": t * PB * ufl.sin(2 * math.pi * X) * ufl.sin(math.pi * Y)}
 
 
-def mms_plugin(base_phases, base_laws):
+def mms_plugin(base_phases, base_quantities):
     def source(equation):
         def build(state):
             m = state.measures
             exact_state = State(fields=exact(m.x, m.time), previous_fields=exact(m.x, m.time - m.dt),
-                                laws=base_laws, tests={f: state.test(f) for f in ("u", "p_l", "p_b")},
+                                quantities=base_quantities, tests={f: state.test(f) for f in ("u", "p_l", "p_b")},
                                 measures=m)
             total = 0
             for phase in base_phases:
@@ -164,7 +164,7 @@ def test_manufactured_solution_orders(tmp_path, regime):
         base_path.write_text(base_text.format(n=n, k_l=K_L, k_b=K_B, end=END).replace("err_u", "u_x").replace("err_p_l", "p_l")
                              .replace("err_p_b", "p_b").replace("norm_u", "u_y"))
         base = prepare(sc.load(base_path, load_registry()), load_registry())
-        registry = load_registry([mms_plugin(base.phases, base.laws)])
+        registry = load_registry([mms_plugin(base.phases, base.quantities)])
         info = run(sc.load(path, registry), registry, tmp_path / f"out{n}", quiet=True)
         assert info["status"] == "completed"
         p = read_probes(tmp_path / f"out{n}")

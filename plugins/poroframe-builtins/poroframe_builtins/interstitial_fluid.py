@@ -1,39 +1,11 @@
-"""Phase ``interstitial_fluid``: the interstitium and Darcy flow of its interstitial fluid (IF),
-incompressible constituents (Biot coefficient 1, no storage).
-
-Unknown: IF pressure p_l [Pa], Lagrange degree 1.
-
-Residual (test function q_l), MODEL.md "IF" (the mixture's volume balance), mono-phasic part::
-
-    ∫ (k_l/μ_l) ∇p_l·∇q_l dΩ + ∫ (∇·u − ∇·u_n)/Δt q_l dΩ = 0
-
-(the cell and vascular phases add their flux terms to this equation).
-
-Internal variable ``eps``, the extravascular porosity ε [-], updated after each step from the
-displacement increment Δu and the vascular porosity ε_b (MODEL.md), clamped to
-[porosity_min, porosity_max]::
-
-    ε_{n+1} = (ε_n + ε_b,n − ε_b,n+1 (1 + ∇·Δu) + ∇·Δu) / (1 + ∇·Δu)
-
-Provides:
-- ``interstitium.solid_pressure`` p_s = p_l [Pa] (the cells override it with p_l − S_c·p_lc);
-- ``interstitium.solid_pressure_increment`` Δp_s = p_l − p_l,n [Pa] (overridden likewise);
-- ``interstitium.cell_saturation`` S_c = 0 (no cells in the pores; overridden by the cells);
-- ``interstitium.porosity`` ε [-]; ``mixture.vascular_porosity`` ε_b = 0 (no vessels;
-  overridden by the vascular phase);
-- ``interstitial_fluid.mobility`` k_l/μ_l [m^2/(Pa s)], ``interstitial_fluid.darcy_flux``
-  −(k_l/μ_l)∇p_l [m/s].
-Requires ``solid.volumetric_strain``. Boundaries without a condition are impermeable.
-Outputs: ``p_s``, ``q_l``, ``eps``, ``eps_l`` = (1 − S_c)·ε (IF volume fraction).
-"""
+"""Phase ``interstitial_fluid``: the interstitium and the Darcy flow of its interstitial fluid (IF)."""
 
 from __future__ import annotations
 
 import ufl
 
-from poroframe.core.hookspecs import hookimpl
-from poroframe.core.parameter import Parameter
-from poroframe.core.phase import Field, Initial, InternalVariable, Law, Output, Phase, PhaseType, Term
+from poroframe.core import (Field, Initial, InternalVariable, Output, Parameter, Phase, PhaseType,
+                            StateQuantity, Term, hookimpl)
 
 PARAMETERS = (
     Parameter("permeability", "m^2", 1e-14, "intrinsic permeability k_l of the interstitium",
@@ -53,6 +25,15 @@ POROSITY = "interstitium.porosity"
 VASCULAR = "mixture.vascular_porosity"
 CELLS = "interstitium.cell_saturation"
 
+OUTPUTS = (
+    Output("p_s", lambda s: s.quantity("interstitium.solid_pressure"), "Pa", "solid pressure",
+           requires=("interstitium.solid_pressure",)),
+    Output("q_l", lambda s: s.quantity("interstitial_fluid.darcy_flux"), "m/s", "IF Darcy flux",
+           requires=("interstitial_fluid.darcy_flux",)),
+    Output("eps_l", lambda s: (1 - s.quantity(CELLS)) * s.quantity(POROSITY), "-",
+           "IF volume fraction ε^l = (1 − S_c)·ε", requires=(CELLS, POROSITY)),
+)
+
 
 def check(p):
     if not p["porosity_min"] < p["porosity"] < p["porosity_max"]:
@@ -61,49 +42,74 @@ def check(p):
     return []
 
 
+def _quantities(mobility: float) -> tuple[StateQuantity, ...]:
+    return (
+        StateQuantity("interstitium.solid_pressure", lambda s: s.field("p_l"), "Pa",
+                      "pressure acting on the solid: p_s = p_l in a mono-phasic interstitium"),
+        StateQuantity("interstitium.solid_pressure_increment",
+                      lambda s: s.field("p_l") - s.previous.field("p_l"), "Pa", "Δp_s = Δp_l"),
+        StateQuantity(CELLS, lambda s: 0.0, "-", "no cells in the pores (mono-phasic interstitium)"),
+        StateQuantity(VASCULAR, lambda s: 0.0, "-", "no vascular compartment"),
+        StateQuantity(POROSITY, lambda s: s.field("eps"), "-", "extravascular porosity ε"),
+        StateQuantity(MOBILITY, lambda s: mobility, "m^2/(Pa s)", "hydraulic conductivity k_l/μ_l"),
+        StateQuantity("interstitial_fluid.darcy_flux",
+                      lambda s: -s.quantity(MOBILITY) * ufl.grad(s.field("p_l")), "m/s",
+                      "Darcy flux of the IF relative to the solid", requires=(MOBILITY,)),
+    )
+
+
 def build(parameters, laws) -> Phase:
+    """The interstitial fluid phase, incompressible constituents (Biot coefficient 1, no storage).
+
+    Unknown: IF pressure p_l [Pa], Lagrange degree 1. Residual (test function q_l), MODEL.md
+    "IF" (the mixture's volume balance), mono-phasic part::
+
+        ∫ (k_l/μ_l) ∇p_l·∇q_l dΩ + ∫ (∇·u − ∇·u_n)/Δt q_l dΩ = 0
+
+    (the cell and vascular phases add their flux terms to this equation).
+
+    Internal variable ``eps``, the extravascular porosity ε [-], updated after each step from
+    the displacement increment Δu and the vascular porosity ε_b (MODEL.md), clamped to
+    [porosity_min, porosity_max]::
+
+        ε_{n+1} = (ε_n + ε_b,n − ε_b,n+1 (1 + ∇·Δu) + ∇·Δu) / (1 + ∇·Δu)
+
+    State quantities provided:
+
+    - ``interstitium.solid_pressure`` p_s = p_l [Pa] (the cells override it with p_l − S_c·p_lc);
+    - ``interstitium.solid_pressure_increment`` Δp_s = p_l − p_l,n [Pa] (overridden likewise);
+    - ``interstitium.cell_saturation`` S_c = 0 (no cells in the pores; overridden by the cells);
+    - ``interstitium.porosity`` ε [-]; ``mixture.vascular_porosity`` ε_b = 0 (no vessels;
+      overridden by the vascular phase);
+    - ``interstitial_fluid.mobility`` k_l/μ_l [m^2/(Pa s)], ``interstitial_fluid.darcy_flux``
+      −(k_l/μ_l)∇p_l [m/s].
+
+    Requires ``solid.volumetric_strain``. Boundaries without a condition are impermeable.
+    Outputs: ``p_s``, ``q_l``, ``eps``, ``eps_l`` = (1 − S_c)·ε (IF volume fraction).
+    """
     mobility = parameters["permeability"] / parameters["viscosity"]
     eps_min, eps_max = parameters["porosity_min"], parameters["porosity_max"]
 
     def mass(state):
         p, q, m = state.field("p_l"), state.test("p_l"), state.measures
-        rate = (state.law(STRAIN) - state.previous.law(STRAIN)) / m.dt
-        return state.law(MOBILITY) * ufl.dot(ufl.grad(p), ufl.grad(q)) * m.dx + rate * q * m.dx
+        rate = (state.quantity(STRAIN) - state.previous.quantity(STRAIN)) / m.dt
+        return state.quantity(MOBILITY) * ufl.dot(ufl.grad(p), ufl.grad(q)) * m.dx + rate * q * m.dx
 
     def porosity_update(state):
-        d = state.law(STRAIN) - state.previous.law(STRAIN)
-        eb1, eb0 = state.law(VASCULAR), state.previous.law(VASCULAR)
-        new = (state.law(POROSITY) + eb0 - eb1 * (1 + d) + d) / (1 + d)
+        d = state.quantity(STRAIN) - state.previous.quantity(STRAIN)
+        eb1, eb0 = state.quantity(VASCULAR), state.previous.quantity(VASCULAR)
+        new = (state.quantity(POROSITY) + eb0 - eb1 * (1 + d) + d) / (1 + d)
         return ufl.min_value(ufl.max_value(new, eps_min), eps_max)
 
     return Phase(
         name="interstitial_fluid",
         fields=(Field("p_l", "Pa", "interstitial fluid pressure", parameters["degree"]),),
-        laws=(
-            Law("interstitium.solid_pressure", lambda s: s.field("p_l"), "Pa",
-                "pressure acting on the solid: p_s = p_l in a mono-phasic interstitium"),
-            Law("interstitium.solid_pressure_increment",
-                lambda s: s.field("p_l") - s.previous.field("p_l"), "Pa", "Δp_s = Δp_l"),
-            Law(CELLS, lambda s: 0.0, "-", "no cells in the pores (mono-phasic interstitium)"),
-            Law(VASCULAR, lambda s: 0.0, "-", "no vascular compartment"),
-            Law(POROSITY, lambda s: s.field("eps"), "-", "extravascular porosity ε"),
-            Law(MOBILITY, lambda s: mobility, "m^2/(Pa s)", "hydraulic conductivity k_l/μ_l"),
-            Law("interstitial_fluid.darcy_flux",
-                lambda s: -s.law(MOBILITY) * ufl.grad(s.field("p_l")), "m/s",
-                "Darcy flux of the IF relative to the solid", requires=(MOBILITY,)),
-        ),
+        quantities=_quantities(mobility),
         terms=(Term("p_l", mass, "∫ (k_l/μ_l)∇p_l·∇q + ∫ ∂(∇·u)/∂t q", requires=(STRAIN, MOBILITY)),),
         initial=(Initial("p_l", parameters["initial_pressure"]),),
         internal=(InternalVariable("eps", "-", "extravascular porosity ε", parameters["porosity"],
                                    porosity_update, POROSITY, requires=(STRAIN, VASCULAR, POROSITY)),),
-        outputs=(
-            Output("p_s", lambda s: s.law("interstitium.solid_pressure"), "Pa", "solid pressure",
-                   requires=("interstitium.solid_pressure",)),
-            Output("q_l", lambda s: s.law("interstitial_fluid.darcy_flux"), "m/s", "IF Darcy flux",
-                   requires=("interstitial_fluid.darcy_flux",)),
-            Output("eps_l", lambda s: (1 - s.law(CELLS)) * s.law(POROSITY), "-",
-                   "IF volume fraction ε^l = (1 − S_c)·ε", requires=(CELLS, POROSITY)),
-        ),
+        outputs=OUTPUTS,
         parameters=parameters,
     )
 

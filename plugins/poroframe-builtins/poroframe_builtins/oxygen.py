@@ -1,70 +1,31 @@
-"""Phase ``oxygen``: dissolved O2 in the interstitial fluid (IF), carried by the IF flow, spread
-by Fick diffusion, supplied from the blood through the vessel walls and consumed by the cells
-(MODEL.md "Oxygen"; the study's appendix B, after Sciumè et al. 2021).
-
-Unknown: ω [-], the O2 mass fraction in the IF, Lagrange degree 1. Test function v.
-
-Residual (backward Euler, coefficients at t_{n+1}), divided by the IF density ρ_l::
-
-    ∫ ε_l (ω − ω_n)/Δt v  +  ∫ (q_l·∇ω) v  +  ∫ ε_l D_eff ∇ω·∇v  −  ∫ (M_b→l − M_l→c)/ρ_l v  = 0
-
-    ε_l   = (1 − S_c)·ε            IF volume fraction (= ε in a mono-phasic interstitium)
-    q_l   = −(k_l/μ_l)∇p_l         IF Darcy flux (the advection: −∫ (k_l/μ_l)(∇p_l·∇ω) v)
-    D_eff = D_0·ε_l^δ              effective diffusivity, δ the tortuosity exponent
-    M_b→l = h_v·ε_b·(ω_b − ω)      supply from the blood, ε_b the vascular porosity [kg/(m³ s)]
-    M_l→c = γ_0·ε_c·f(ω)           consumption by the cells, ε_c their volume fraction:
-                                   S_c·ε with the cell phase, the parameter ``cell_fraction``
-                                   in a mono-phasic interstitium (cells sit in the scaffold)
-    f(ω)  = 1 for ω ≥ ω_crit, ½(1 − cos(π ω/ω_crit)) for 0 < ω < ω_crit, 0 for ω ≤ 0
-
-Boundaries without a condition are impermeable to O2 (no diffusive flux); a Dirichlet value
-fixes ω. The storage, supply and consumption integrals use the vertex quadrature rule (mass
-lumping, ``lumping = true``): with P1 and non-obtuse meshes this keeps ω non-negative where the
-consumption exceeds the supply. ``stabilisation = "supg"`` adds streamline-upwind Petrov–Galerkin
-terms, τ (q_l/ε_l)·∇v times the residual, τ = ((2/Δt)² + (2|q_l/ε_l|/h)² + 9(4 D_eff/h²)²)^(−½),
-which removes the oscillations of Galerkin advection at cell Péclet numbers above 1 (the
-phalanx runs at about 0.3, where it changes nothing measurable).
-
-Units and conversions. ω is a mass fraction: ω = c/ρ_l with c the mass concentration of
-dissolved O2. By Henry's law the dissolved O2 at partial pressure P is α·P with the solubility of
-O2 in plasma at 37 °C, α = 1.39e-6 mol/(L·mmHg) (0.0031 mL O2 per dL per mmHg); with 32 g/mol
-and ρ_l = 1000 kg/m³: ω = 4.45e-8 per mmHg (``MASS_FRACTION_PER_MMHG``). So arterial blood
-(P ≈ 95 mmHg) carries ω_b ≈ 4.2e-6 dissolved, the hypoxia threshold P = 10 mmHg is
-ω_crit ≈ 4.45e-7, dermal tissue (P ≈ 35 mmHg) ω ≈ 1.56e-6. Haemoglobin-bound O2 is not modelled
-(ω_b is the dissolved fraction that drives the exchange).
-
-Default values. D_0 = 3.0e-9 m²/s is the O2 diffusivity in water at 37 °C; δ = 2 and the
-mass-fraction formulation follow Sciumè et al. (2021) and Urcun et al. (2021), the study's
-sources (their numbers are not reproduced here: MODEL.md gives none and the papers are not at
-hand; the values below are physiological and their derivation is stated). The consumption
-γ_0·ε_c = 7.2e-5 kg/(m³ s) is a resting-skin O2 uptake of 0.3 mL O2 per 100 g per minute;
-with ε_c = 0.1, γ_0 = 7.2e-4 kg/(m³ s). h_v = 341 kg/(m³ s) makes the well-mixed steady state
-with ε_b = 0.08 the dermal 35 mmHg: ω = ω_b − γ_0 ε_c/(h_v ε_b).
-
-Provides ``oxygen.mass_fraction`` (ω), ``oxygen.if_fraction`` (ε_l), ``oxygen.cell_fraction``
-(ε_c), ``oxygen.supply`` and ``oxygen.consumption`` (M_b→l, M_l→c [kg/(m³ s)]). Requires
-``interstitium.porosity``, ``interstitium.cell_saturation``, ``vascular.porosity`` (from the
-vascular phase) and ``interstitial_fluid.darcy_flux`` (from the IF phase); a scenario without
-them fails at start-up naming them. Internal variable ``hypoxia_time`` [s]: per cell, the time
-spent with ω < ω_crit (created only when asked for: a map of where hypoxia lasted). The hypoxia
-dose [m³ s], the time integral of the hypoxic volume, is the probe ``hypoxic`` integrated over the
-tissue with ``accumulate = true``.
-Outputs: ``pO2`` [mmHg], ``hypoxic`` (1 where ω < ω_crit), and per unit volume [kg/(m³ s)] the
-balance terms ``o2_storage``, ``o2_advection``, ``o2_supply``, ``o2_consumption`` (integrated
-over the domain they close: storage + advection = supply − consumption + boundary inflow), and
-``o2_diffusive_flux`` −ρ_l ε_l D_eff ∇ω [kg/(m² s)] for boundary fluxes.
-"""
+"""Phase ``oxygen``: dissolved O2 in the interstitial fluid, carried by its flow, spread by diffusion,
+supplied by the blood and consumed by the cells."""
 
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import ufl
 
-from poroframe.core.hookspecs import hookimpl
-from poroframe.core.parameter import Parameter
-from poroframe.core.phase import Field, Initial, InternalVariable, Law, Output, Phase, PhaseType, Term
+from poroframe.core import (Field, Initial, InternalVariable, Output, Parameter, Phase, PhaseType,
+                            StateQuantity, Term, hookimpl)
 
+# Units and conversions. ω is a mass fraction: ω = c/ρ_l with c the mass concentration of
+# dissolved O2. By Henry's law the dissolved O2 at partial pressure P is α·P with the solubility of
+# O2 in plasma at 37 °C, α = 1.39e-6 mol/(L·mmHg) (0.0031 mL O2 per dL per mmHg); with 32 g/mol
+# and ρ_l = 1000 kg/m³: ω = 4.45e-8 per mmHg (``MASS_FRACTION_PER_MMHG``). So arterial blood
+# (P ≈ 95 mmHg) carries ω_b ≈ 4.2e-6 dissolved, the hypoxia threshold P = 10 mmHg is
+# ω_crit ≈ 4.45e-7, dermal tissue (P ≈ 35 mmHg) ω ≈ 1.56e-6. Haemoglobin-bound O2 is not modelled
+# (ω_b is the dissolved fraction that drives the exchange).
+#
+# Default values. D_0 = 3.0e-9 m²/s is the O2 diffusivity in water at 37 °C; δ = 2 and the
+# mass-fraction formulation follow Sciumè et al. (2021) and Urcun et al. (2021), the study's
+# sources (their numbers are not reproduced here: MODEL.md gives none and the papers are not at
+# hand; the values below are physiological and their derivation is stated). The consumption
+# γ_0·ε_c = 7.2e-5 kg/(m³ s) is a resting-skin O2 uptake of 0.3 mL O2 per 100 g per minute;
+# with ε_c = 0.1, γ_0 = 7.2e-4 kg/(m³ s). h_v = 341 kg/(m³ s) makes the well-mixed steady state
+# with ε_b = 0.08 the dermal 35 mmHg: ω = ω_b − γ_0 ε_c/(h_v ε_b).
 MASS_FRACTION_PER_MMHG = 1.39e-6 * 32e-3 / 1.0e-3 / 1000.0   # (mol/L/mmHg)(kg/mol)/(m³/L)/(kg/m³)
 
 PARAMETERS = (
@@ -109,84 +70,127 @@ def hypoxic_switch(omega, critical):
     return ufl.conditional(ufl.ge(omega, critical), 1.0, ufl.conditional(ufl.le(omega, 0.0), 0.0, smooth))
 
 
-def build(parameters, laws) -> Phase:
-    p = parameters
-    D0, delta, rho = p["diffusivity"], p["tortuosity_exponent"], p["density"]
+def _lumped(p, s):
+    return s.measures.dx(metadata=VERTEX) if p["lumping"] else s.measures.dx
+
+
+def _cell_fraction(p, s):
+    if s.has_quantity(CELL_SATURATION):
+        return s.quantity(CELLS) * s.quantity(POROSITY)
+    return p["cell_fraction"]
+
+
+def _diffusivity(p, s):
+    return p["diffusivity"] * s.quantity(IF_FRACTION) ** p["tortuosity_exponent"]   # D_eff = D_0·ε_l^δ
+
+
+def _parts(p, s):
+    """(ε_l, D_eff, q_l, storage rate, source) of the current step, per unit volume / ρ_l."""
+    omega, m = s.field("omega"), s.measures
+    eps_l = s.quantity(IF_FRACTION)
+    rate = eps_l * (omega - s.previous.field("omega")) / m.dt
+    source = (s.quantity(SUPPLY) - s.quantity(CONSUMPTION)) / p["density"]
+    return eps_l, _diffusivity(p, s), s.quantity(FLUX), rate, source
+
+
+def _transport(p, s):
+    """The residual of ω, with SUPG terms when ``stabilisation = "supg"``."""
+    omega, v, m = s.field("omega"), s.test("omega"), s.measures
+    eps_l, D, q, rate, source = _parts(p, s)
+    F = (rate - source) * v * _lumped(p, s) + ufl.dot(q, ufl.grad(omega)) * v * m.dx \
+        + eps_l * D * ufl.dot(ufl.grad(omega), ufl.grad(v)) * m.dx
+    if p["stabilisation"] == "supg":
+        a = q / eps_l                                       # the O2 velocity relative to the solid
+        h = ufl.CellDiameter(m.mesh)
+        speed = ufl.sqrt(ufl.dot(a, a) + 1e-40)
+        tau = ((2 / m.dt) ** 2 + (2 * speed / h) ** 2 + 9 * (4 * D / h ** 2) ** 2) ** -0.5
+        residual = (rate + ufl.dot(q, ufl.grad(omega)) - source) / eps_l
+        F += tau * ufl.dot(a, ufl.grad(v)) * residual * m.dx
+    return F
+
+
+def _quantities(p) -> tuple[StateQuantity, ...]:
     crit, omega_b, h_v, gamma0 = (p["critical_mass_fraction"], p["blood_mass_fraction"], p["supply"],
                                   p["consumption"])
+    return (
+        StateQuantity(OMEGA, lambda s: s.field("omega"), "-", "O2 mass fraction ω in the IF"),
+        StateQuantity(IF_FRACTION, lambda s: (1 - s.quantity(CELLS)) * s.quantity(POROSITY), "-",
+                      "IF volume fraction ε_l = (1 − S_c)·ε", requires=(CELLS, POROSITY)),
+        StateQuantity(CELL_FRACTION, partial(_cell_fraction, p), "-", "cell volume fraction ε_c",
+                      requires=(CELLS, POROSITY)),
+        StateQuantity(SUPPLY, lambda s: h_v * s.quantity(VASCULAR) * (omega_b - s.field("omega")), "kg/(m^3 s)",
+                      "M_b→l = h_v·ε_b·(ω_b − ω)", requires=(VASCULAR,)),
+        StateQuantity(CONSUMPTION,
+                      lambda s: gamma0 * s.quantity(CELL_FRACTION) * hypoxic_switch(s.field("omega"), crit),
+                      "kg/(m^3 s)", "M_l→c = γ_0·ε_c·f(ω)", requires=(CELL_FRACTION,)),
+        StateQuantity(HYPOXIA, lambda s: s.field("hypoxia_time"), "s", "time spent below ω_crit"),
+    )
 
-    def lumped(s):
-        return s.measures.dx(metadata=VERTEX) if p["lumping"] else s.measures.dx
 
-    def cell_fraction(s):
-        if s.has_law(CELL_SATURATION):
-            return s.law(CELLS) * s.law(POROSITY)
-        return p["cell_fraction"]
-
-    def diffusivity(s):
-        return D0 * s.law(IF_FRACTION) ** delta                 # D_eff = D_0·ε_l^δ
-
-    def parts(s):
-        """(ε_l, D_eff, q_l, storage rate, source) of the current step, per unit volume / ρ_l."""
-        omega, m = s.field("omega"), s.measures
-        eps_l = s.law(IF_FRACTION)
-        rate = eps_l * (omega - s.previous.field("omega")) / m.dt
-        source = (s.law(SUPPLY) - s.law(CONSUMPTION)) / rho
-        return eps_l, diffusivity(s), s.law(FLUX), rate, source
-
-    def transport(s):
-        omega, v, m = s.field("omega"), s.test("omega"), s.measures
-        eps_l, D, q, rate, source = parts(s)
-        F = (rate - source) * v * lumped(s) + ufl.dot(q, ufl.grad(omega)) * v * m.dx \
-            + eps_l * D * ufl.dot(ufl.grad(omega), ufl.grad(v)) * m.dx
-        if p["stabilisation"] == "supg":
-            a = q / eps_l                                       # the O2 velocity relative to the solid
-            h = ufl.CellDiameter(m.mesh)
-            speed = ufl.sqrt(ufl.dot(a, a) + 1e-40)
-            tau = ((2 / m.dt) ** 2 + (2 * speed / h) ** 2 + 9 * (4 * D / h ** 2) ** 2) ** -0.5
-            residual = (rate + ufl.dot(q, ufl.grad(omega)) - source) / eps_l
-            F += tau * ufl.dot(a, ufl.grad(v)) * residual * m.dx
-        return F
-
-    common = (POROSITY, CELLS, VASCULAR, FLUX)
+def _outputs(p) -> tuple[Output, ...]:
+    crit, rho = p["critical_mass_fraction"], p["density"]
     lumped_probes = VERTEX if p["lumping"] else None
+    return (
+        Output("pO2", lambda s: s.field("omega") / MASS_FRACTION_PER_MMHG, "mmHg",
+               "O2 partial pressure (Henry's law)"),
+        Output("hypoxic", lambda s: ufl.conditional(ufl.lt(s.field("omega"), crit), 1.0, 0.0), "-",
+               "1 where ω < ω_crit (its average is the hypoxic fraction)"),
+        Output("o2_storage", lambda s: rho * _parts(p, s)[3], "kg/(m^3 s)", "ρ_l ε_l (ω − ω_n)/Δt",
+               requires=(IF_FRACTION, SUPPLY, CONSUMPTION, FLUX), rate=True, quadrature=lumped_probes),
+        Output("o2_advection", lambda s: rho * ufl.dot(s.quantity(FLUX), ufl.grad(s.field("omega"))),
+               "kg/(m^3 s)", "ρ_l q_l·∇ω", requires=(FLUX,), rate=True),
+        Output("o2_supply", lambda s: s.quantity(SUPPLY), "kg/(m^3 s)", "M_b→l", requires=(SUPPLY,), rate=True,
+               quadrature=lumped_probes),
+        Output("o2_consumption", lambda s: s.quantity(CONSUMPTION), "kg/(m^3 s)", "M_l→c",
+               requires=(CONSUMPTION,), rate=True, quadrature=lumped_probes),
+        Output("o2_diffusive_flux",
+               lambda s: -rho * s.quantity(IF_FRACTION) * _diffusivity(p, s) * ufl.grad(s.field("omega")),
+               "kg/(m^2 s)", "−ρ_l ε_l D_eff ∇ω", requires=(IF_FRACTION,)),
+    )
 
+
+def build(parameters, laws) -> Phase:
+    """The oxygen phase (MODEL.md "Oxygen"; the study's appendix B, after Sciumè et al. 2021).
+
+    Unknown: ω [-], the O2 mass fraction in the IF, Lagrange degree 1. Test function v.
+    Residual (backward Euler, coefficients at t_{n+1}), divided by the IF density ρ_l::
+
+        ∫ ε_l (ω − ω_n)/Δt v  +  ∫ (q_l·∇ω) v  +  ∫ ε_l D_eff ∇ω·∇v  −  ∫ (M_b→l − M_l→c)/ρ_l v  = 0
+
+        ε_l   = (1 − S_c)·ε            IF volume fraction (= ε in a mono-phasic interstitium)
+        q_l   = −(k_l/μ_l)∇p_l         IF Darcy flux (the advection: −∫ (k_l/μ_l)(∇p_l·∇ω) v)
+        D_eff = D_0·ε_l^δ              effective diffusivity, δ the tortuosity exponent
+        M_b→l = h_v·ε_b·(ω_b − ω)      supply from the blood, ε_b the vascular porosity [kg/(m³ s)]
+        M_l→c = γ_0·ε_c·f(ω)           consumption by the cells, ε_c their volume fraction:
+                                       S_c·ε with the cell phase, the parameter ``cell_fraction``
+                                       in a mono-phasic interstitium (cells sit in the scaffold)
+        f(ω)  = 1 for ω ≥ ω_crit, ½(1 − cos(π ω/ω_crit)) for 0 < ω < ω_crit, 0 for ω ≤ 0
+
+    Boundaries without a condition are impermeable to O2; a Dirichlet value fixes ω. Storage,
+    supply and consumption use the vertex quadrature rule (mass lumping, ``lumping = true``),
+    which keeps ω non-negative with P1 on non-obtuse meshes. ``stabilisation = "supg"`` adds
+    τ (q_l/ε_l)·∇v times the residual, τ = ((2/Δt)² + (2|q_l/ε_l|/h)² + 9(4 D_eff/h²)²)^(−½).
+    Requires ``interstitium.porosity``, ``interstitium.cell_saturation``, ``vascular.porosity``
+    and ``interstitial_fluid.darcy_flux``; provides ``oxygen.*`` (ω, ε_l, ε_c, M_b→l, M_l→c,
+    ``hypoxia_time``). Internal variable ``hypoxia_time`` [s], created only when asked for.
+    Outputs: ``pO2`` [mmHg], ``hypoxic``, the balance terms ``o2_storage``, ``o2_advection``,
+    ``o2_supply``, ``o2_consumption`` [kg/(m³ s)] and ``o2_diffusive_flux`` [kg/(m² s)].
+    """
+    p = parameters
+    crit = p["critical_mass_fraction"]
+    common = (POROSITY, CELLS, VASCULAR, FLUX)
     return Phase(
         name="oxygen",
         fields=(Field("omega", "-", "O2 mass fraction in the IF", p["degree"]),),
-        laws=(
-            Law(OMEGA, lambda s: s.field("omega"), "-", "O2 mass fraction ω in the IF"),
-            Law(IF_FRACTION, lambda s: (1 - s.law(CELLS)) * s.law(POROSITY), "-",
-                "IF volume fraction ε_l = (1 − S_c)·ε", requires=(CELLS, POROSITY)),
-            Law(CELL_FRACTION, cell_fraction, "-", "cell volume fraction ε_c", requires=(CELLS, POROSITY)),
-            Law(SUPPLY, lambda s: h_v * s.law(VASCULAR) * (omega_b - s.field("omega")), "kg/(m^3 s)",
-                "M_b→l = h_v·ε_b·(ω_b − ω)", requires=(VASCULAR,)),
-            Law(CONSUMPTION, lambda s: gamma0 * s.law(CELL_FRACTION) * hypoxic_switch(s.field("omega"), crit),
-                "kg/(m^3 s)", "M_l→c = γ_0·ε_c·f(ω)", requires=(CELL_FRACTION,)),
-            Law(HYPOXIA, lambda s: s.field("hypoxia_time"), "s", "time spent below ω_crit"),
-        ),
-        terms=(Term("omega", transport, "O2 storage, advection, diffusion, supply, consumption",
+        quantities=_quantities(p),
+        terms=(Term("omega", partial(_transport, p), "O2 storage, advection, diffusion, supply, consumption",
                     requires=(IF_FRACTION, SUPPLY, CONSUMPTION, FLUX) + common, optional=(CELL_SATURATION,)),),
         initial=(Initial("omega", p["initial_mass_fraction"]),),
         internal=(InternalVariable(
             "hypoxia_time", "s", "time spent with ω < ω_crit", 0.0,
             lambda s: s.field("hypoxia_time") + s.measures.dt * ufl.conditional(ufl.lt(s.field("omega"), crit), 1.0, 0.0),
             HYPOXIA, degree=0),),
-        outputs=(
-            Output("pO2", lambda s: s.field("omega") / MASS_FRACTION_PER_MMHG, "mmHg",
-                   "O2 partial pressure (Henry's law)"),
-            Output("hypoxic", lambda s: ufl.conditional(ufl.lt(s.field("omega"), crit), 1.0, 0.0), "-",
-                   "1 where ω < ω_crit (its average is the hypoxic fraction)"),
-            Output("o2_storage", lambda s: rho * parts(s)[3], "kg/(m^3 s)", "ρ_l ε_l (ω − ω_n)/Δt",
-                   requires=(IF_FRACTION, SUPPLY, CONSUMPTION, FLUX), rate=True, quadrature=lumped_probes),
-            Output("o2_advection", lambda s: rho * ufl.dot(s.law(FLUX), ufl.grad(s.field("omega"))),
-                   "kg/(m^3 s)", "ρ_l q_l·∇ω", requires=(FLUX,), rate=True),
-            Output("o2_supply", lambda s: s.law(SUPPLY), "kg/(m^3 s)", "M_b→l", requires=(SUPPLY,), rate=True,
-                   quadrature=lumped_probes),
-            Output("o2_consumption", lambda s: s.law(CONSUMPTION), "kg/(m^3 s)", "M_l→c",
-                   requires=(CONSUMPTION,), rate=True, quadrature=lumped_probes),
-            Output("o2_diffusive_flux", lambda s: -rho * s.law(IF_FRACTION) * diffusivity(s) * ufl.grad(s.field("omega")), "kg/(m^2 s)", "−ρ_l ε_l D_eff ∇ω", requires=(IF_FRACTION,)),
-        ),
+        outputs=_outputs(p),
         parameters=parameters,
     )
 

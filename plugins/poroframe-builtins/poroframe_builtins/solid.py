@@ -1,39 +1,40 @@
-"""Phase ``solid``: the solid scaffold and the momentum balance of the mixture (quasi-static).
-
-Unknown: displacement u [m], vector Lagrange (degree 2 by default: Taylor–Hood with P1 pressures).
-
-Residual (test function w), MODEL.md "Momentum" with the pore pressure terms that the present
-phases supply::
-
-    ∫ σ_eff(u) : ∇w dΩ − ∫ p_s ∇·w dΩ + ∫_Γp p(t) n·w dΓ = 0
-
-σ_eff is the chosen stress law (``stress_law``, kind ``solid.stress``; default
-``linear_elastic``); p_s [Pa] is the law ``interstitium.solid_pressure`` (p_l in a mono-phasic
-interstitium). Other phases add their own momentum terms (e.g. the vascular compartment).
-Natural condition ``pressure`` on a boundary region: traction t = −p(t)·n [Pa].
-
-Provides ``solid.volumetric_strain`` = ∇·u [-].
-"""
+"""Phase ``solid``: the solid scaffold and the quasi-static momentum balance of the mixture."""
 
 from __future__ import annotations
 
 import ufl
 
-from poroframe.core.hookspecs import hookimpl
-from poroframe.core.parameter import Parameter
-from poroframe.core.phase import (VECTOR, Field, Law, LawSlot, NaturalCondition, Output, Phase,
-                             PhaseType, Term)
+from poroframe.core import (VECTOR, Field, LawSlot, NaturalCondition, Output, Parameter, Phase, PhaseType,
+                            StateQuantity, Term, hookimpl)
+
+from poroframe_builtins.laws.contracts import STRESS, StressLaw
 
 PARAMETERS = (Parameter("degree", "-", 2, "Lagrange degree of the displacement", int, 1, 4),)
+SLOTS = (LawSlot("stress_law", STRESS, "linear_elastic", "effective stress law of the scaffold", StressLaw),)
 SOLID_PRESSURE = "interstitium.solid_pressure"
 
 
 def build(parameters, laws) -> Phase:
+    """The solid phase.
+
+    Unknown: displacement u [m], vector Lagrange (degree 2 by default: Taylor–Hood with P1
+    pressures). Residual (test function w), MODEL.md "Momentum" with the pore pressure terms
+    that the present phases supply::
+
+        ∫ σ_eff(u) : ∇w dΩ − ∫ p_s ∇·w dΩ + ∫_Γp p(t) n·w dΓ = 0
+
+    σ_eff is the chosen stress law (slot ``stress_law``, contract
+    :class:`~poroframe_builtins.laws.contracts.StressLaw`; default ``linear_elastic``); p_s [Pa]
+    is the state quantity ``interstitium.solid_pressure`` (p_l in a mono-phasic interstitium).
+    Other phases add their own momentum terms (e.g. the vascular compartment). Natural
+    condition ``pressure`` on a boundary region: traction t = −p(t)·n [Pa]. Provides
+    ``solid.volumetric_strain`` = ∇·u [-]; output ``stress_eff_trace`` [Pa].
+    """
     stress = laws["stress_law"]
 
     def momentum(state):
         u, w, dx = state.field("u"), state.test("u"), state.measures.dx
-        return ufl.inner(stress(u), ufl.grad(w)) * dx - state.law(SOLID_PRESSURE) * ufl.div(w) * dx
+        return ufl.inner(stress(u), ufl.grad(w)) * dx - state.quantity(SOLID_PRESSURE) * ufl.div(w) * dx
 
     def pressure(state, p, ds):
         return p * ufl.dot(state.measures.n, state.test("u")) * ds
@@ -42,8 +43,8 @@ def build(parameters, laws) -> Phase:
         name="solid",
         fields=(Field("u", "m", "displacement of the solid scaffold", parameters["degree"], VECTOR,
                       moves_mesh=True),),
-        laws=(Law("solid.volumetric_strain", lambda s: ufl.div(s.field("u")), "-",
-                  "volumetric strain ∇·u"),),
+        quantities=(StateQuantity("solid.volumetric_strain", lambda s: ufl.div(s.field("u")), "-",
+                                  "volumetric strain ∇·u"),),
         terms=(Term("u", momentum, "∫ σ_eff(u):∇w − ∫ p_s ∇·w", requires=(SOLID_PRESSURE,)),),
         natural_conditions=(NaturalCondition("pressure", "u", "Pa", "normal pressure p: traction "
                                              "t = −p·n on the region", pressure),),
@@ -56,6 +57,4 @@ def build(parameters, laws) -> Phase:
 @hookimpl
 def poroframe_register_phases(register):
     register(PhaseType("solid", "solid scaffold, quasi-static momentum balance of the mixture",
-                       PARAMETERS, build,
-                       slots=(LawSlot("stress_law", "solid.stress", "linear_elastic",
-                                      "effective stress law of the scaffold"),)))
+                       PARAMETERS, build, slots=SLOTS))

@@ -1,5 +1,5 @@
-"""The oxygen phase: its hypoxic switch, its unit conversion, and the laws it needs from the
-other phases (a scenario without them fails at start-up naming them)."""
+"""The oxygen phase: its hypoxic switch, its unit conversion, and the state quantities it needs
+from the other phases (a scenario without them fails at start-up naming them)."""
 
 import math
 
@@ -53,7 +53,7 @@ end = 2.0
 
 @pytest.mark.parametrize("extra,missing", [("", "vascular.porosity"),
                                            ("[phases.vascular]\n[phases.cells]", None)])
-def test_the_laws_oxygen_needs(tmp_path, capsys, extra, missing):
+def test_the_quantities_oxygen_needs(tmp_path, capsys, extra, missing):
     path = tmp_path / "o2.toml"
     path.write_text(BASE.format(extra=extra))
     code = main(["check", str(path)])

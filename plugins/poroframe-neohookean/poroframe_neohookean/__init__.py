@@ -1,22 +1,12 @@
-"""A compressible neo-Hookean stress law for poroframe's solid (kind ``solid.stress``).
-
-First Piola–Kirchhoff stress [Pa], with F = I + ∇u, J = det F, C = FᵀF::
-
-    P(u) = μ (F − F⁻ᵀ) + λ ln(J) F⁻ᵀ,    μ = E/(2(1+ν)),  λ = Eν/((1+ν)(1−2ν))
-
-(strain energy ψ = μ/2 (tr C − 3) − μ ln J + λ/2 (ln J)²). It reduces to small-strain linear
-elasticity as ∇u → 0. Select it in a scenario with ``[phases.solid] stress_law = "neo_hookean"``.
-The solid phase's pore-pressure coupling stays small-strain: this law is meant for large solid
-deformation with a drained or slowly draining interstitium.
-"""
+"""A compressible neo-Hookean stress law for poroframe's solid (law kind ``solid.stress``)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import ufl
 
-from poroframe.core.hookspecs import hookimpl
-from poroframe.core.parameter import REQUIRED, Parameter
-from poroframe.core.phase import ConstitutiveLaw
+from poroframe.core import REQUIRED, Law, Parameter, hookimpl
 
 PARAMETERS = (
     Parameter("E", "Pa", REQUIRED, "Young's modulus (small-strain limit)", float, 0.0, None,
@@ -26,20 +16,40 @@ PARAMETERS = (
 )
 
 
-def neo_hookean(parameters):
-    E, nu = parameters["E"], parameters["nu"]
-    mu, lmbda = E / (2 * (1 + nu)), E * nu / ((1 + nu) * (1 - 2 * nu))
+@dataclass(frozen=True)
+class NeoHookean:
+    """First Piola–Kirchhoff stress [Pa], with F = I + ∇u, J = det F, C = FᵀF::
 
-    def stress(u):
+        P(u) = μ (F − F⁻ᵀ) + λ ln(J) F⁻ᵀ,    μ = E/(2(1+ν)),  λ = Eν/((1+ν)(1−2ν))
+
+    (strain energy ψ = μ/2 (tr C − 3) − μ ln J + λ/2 (ln J)²). It reduces to small-strain linear
+    elasticity as ∇u → 0. Parameters: ``E`` [Pa], Young's modulus in the small-strain limit,
+    required, E > 0; ``nu`` [-], Poisson's ratio, required, −1 < ν < 0.5. Select it with
+    ``[phases.solid] stress_law = "neo_hookean"``. The solid phase's pore-pressure coupling stays
+    small-strain: this law is meant for large solid deformation with a drained or slowly
+    draining interstitium. It satisfies the slot's contract
+    (:class:`poroframe_builtins.laws.contracts.StressLaw`): a callable ``stress(u)``.
+    """
+
+    mu: float
+    lmbda: float
+
+    def __call__(self, u):
         F = ufl.Identity(len(u)) + ufl.grad(u)
         F_inv_T = ufl.inv(F).T
-        return mu * (F - F_inv_T) + lmbda * ufl.ln(ufl.det(F)) * F_inv_T
+        return self.mu * (F - F_inv_T) + self.lmbda * ufl.ln(ufl.det(F)) * F_inv_T
 
-    return stress
+
+def neo_hookean(parameters) -> NeoHookean:
+    E, nu = parameters["E"], parameters["nu"]
+    return NeoHookean(E / (2 * (1 + nu)), E * nu / ((1 + nu) * (1 - 2 * nu)))
+
+
+LAW = Law(kind="solid.stress", name="neo_hookean",
+          description="compressible neo-Hookean (first Piola-Kirchhoff stress)",
+          parameters=PARAMETERS, build=neo_hookean)
 
 
 @hookimpl
 def poroframe_register_laws(register):
-    register(ConstitutiveLaw(kind="solid.stress", name="neo_hookean",
-                             description="compressible neo-Hookean (first Piola-Kirchhoff stress)",
-                             parameters=PARAMETERS, build=neo_hookean))
+    register(LAW)

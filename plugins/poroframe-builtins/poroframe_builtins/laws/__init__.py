@@ -1,0 +1,1 @@
+"""The built-in laws, one per module, and the contracts of the built-in phases' law slots (``contracts``)."""
