@@ -19,7 +19,7 @@ bench:          ## benchmarks (long): CSV + PNG under benchmarks/results/
 
 compare:        ## the three phalanx sets (full protocol) against the in-vivo LDF corridor
 	for s in 1 2 3; do $(FENICSX) poroframe run scenarios/phalanx_set$$s.toml --quiet --out results/phalanx_set$$s || exit 1; done
-	$(FENICSX) poroframe experiment data/ldf --out results/experiment \
+	$(FENICSX) poroframe experiment --out results/experiment \
 	  --simulations results/phalanx_set1 results/phalanx_set2 results/phalanx_set3
 
 docs:           ## the documentation site (Sphinx + MyST) in docs/_build/html, warnings are errors

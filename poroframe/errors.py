@@ -30,7 +30,7 @@ class ScenarioError(PoroframeError):
 
 
 class PluginError(PoroframeError):
-    """Plugins that cannot work together (missing, duplicated or circular state laws). Exit 2."""
+    """Plugins that cannot work together (missing, duplicated or circular state quantities; a law that breaks its contract). Exit 2."""
 
     exit_code = 2
 

@@ -62,7 +62,7 @@ class Problem:
         self.internal = self._make_internal()
         for _, var, f in self.internal:      # identical at both time levels during a step
             fields[var.name] = previous_fields[var.name] = f
-        self.state = State(fields=fields, previous_fields=previous_fields, laws=model.laws,
+        self.state = State(fields=fields, previous_fields=previous_fields, quantities=model.quantities,
                            tests=tests, measures=self.measures)
         # time-dependent values: one constant per condition, updated by set_time
         self._values: list[tuple[Any, Callable[[float], float]]] = []
@@ -126,7 +126,7 @@ class Problem:
         for phase in self.model.phases:
             for term in phase.terms:
                 who = f"a term of equation {term.equation!r} in phase {phase.name!r}"
-                present = tuple(n for n in term.optional if n in self.model.laws)
+                present = tuple(n for n in term.optional if n in self.model.quantities)
                 residual += term.build(self.state.restricted(term.requires + present, who))
         return residual
 
