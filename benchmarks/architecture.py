@@ -21,12 +21,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # lowest first: a room may import from its own layer or lower ones only
 LAYERS = (
-    ("poroframe.errors", "poroframe.environment"),
+    ("poroframe", "poroframe.errors", "poroframe.environment"),   # poroframe/__init__: the version
     ("poroframe.core",),
     ("poroframe.fem",),
     ("poroframe.run",),
     ("poroframe.studies",),
-    ("poroframe.cli", "poroframe.api", "poroframe"),
+    ("poroframe.cli", "poroframe.api"),
+    ("poroframe_builtins", "poroframe_ldf", "poroframe_neohookean"),    # plugins: on top
 )
 
 
@@ -162,7 +163,7 @@ def report() -> str:
     lines.append(f"Module cycles: {len(cyc)}" + "".join(f"\n- {' <-> '.join(c)}" for c in cyc))
     lines.append(f"\nRoom cycles: {len(room_cycles)}" + "".join(f"\n- {' <-> '.join(c)}" for c in room_cycles))
     upward = sorted(f"{m} -> {t}" for m, ts in graph.items() for t in ts
-                    if m.startswith("poroframe") and t.startswith("poroframe.")
+                    if layer(m) is not None and layer(t) is not None and layer(t) > layer(m)
                     and layer(m) is not None and layer(t) is not None and layer(t) > layer(m))
     lines.append(f"\nUpward imports (a lower layer importing a higher one): {len(upward)}"
                  + "".join(f"\n- {u}" for u in upward))
