@@ -66,8 +66,8 @@ def shell_commands(page: Path) -> list[list[str]]:
     out = []
     for block in re.findall(r"```(?:sh|bash|console)\n(.*?)```", page.read_text(encoding="utf-8"), re.S):
         for line in block.splitlines():
-            line = line.split(" #", 1)[0].strip()
-            if line and not line.startswith("#"):
+            line = line.split(" #", 1)[0].strip().rstrip("&").strip()
+            if line and not line.startswith("#") and "$" not in line:   # shell variables: a template
                 out.append(shlex.split(line.replace("\\", "")))
     return out
 
