@@ -31,10 +31,10 @@ LAYERS = (
 )
 
 
-def sources() -> dict[str, Path]:
-    """Module name -> file, for the core package and every plugin distribution."""
+def sources(root: Path = ROOT) -> dict[str, Path]:
+    """Module name -> file, for the core package and every plugin distribution under ``root``."""
     found = {}
-    roots = [ROOT] + sorted(p for p in (ROOT / "plugins").iterdir() if p.is_dir())
+    roots = [root] + sorted(p for p in (root / "plugins").iterdir() if p.is_dir())
     for root in roots:
         for path in sorted(root.glob("*/**/*.py")):
             rel = path.relative_to(root)
@@ -127,8 +127,8 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
-def report() -> str:
-    mods = sources()
+def report(root: Path = ROOT) -> str:
+    mods = sources(root)
     known = set(mods)
     graph = {m: imports_of(m, p, known) for m, p in mods.items()}
     lines = ["# Architecture report", "",
@@ -138,7 +138,7 @@ def report() -> str:
     sizes = sorted(((len(p.read_text().splitlines()), m) for m, p in mods.items()), reverse=True)
     for n, m in sizes[:25]:
         lines.append(f"| `{m}` | {n} |")
-    core = [n for n, m in sizes if m.startswith("poroframe")]
+    core = [n for n, m in sizes if m == "poroframe" or m.startswith("poroframe.")]
     lines += ["", f"poroframe: {len(core)} modules, {sum(core)} lines; largest {max(core)}.", ""]
 
     lines += ["## Longest functions (lines)", "", "| function | lines |", "|---|---:|"]
@@ -177,8 +177,9 @@ def report() -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--root", type=Path, default=ROOT, help="the checkout to draw (default: this one)")
     args = parser.parse_args(argv)
-    text = report()
+    text = report(args.root.resolve())
     if args.out:
         args.out.write_text(text)
     print(text)
