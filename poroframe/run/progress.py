@@ -1,8 +1,10 @@
-"""The progress line of each accepted step: into run.log, and onto the terminal unless quiet."""
+"""The progress of a run: a line per accepted step into run.log, and on the terminal unless quiet —
+one updating bar (tqdm) when standard output is a terminal, the same lines otherwise."""
 
 from __future__ import annotations
 
 import logging
+import sys
 import time as _time
 
 from mpi4py import MPI
@@ -26,19 +28,51 @@ def line(stepper: TimeStepper, t: float, dt: float, result, started: float) -> s
 
 
 class Progress(Observer):
-    """Logs :func:`line` after every accepted step; prints it on rank 0 unless ``quiet``."""
+    """Logs :func:`line` after every accepted step. On rank 0 unless ``quiet``: prints it, or, when
+    ``terminal`` (default: standard output is a terminal), keeps one bar of simulated time up to
+    date (step, t, Δt, Newton iterations, elapsed and remaining wall time)."""
 
     name = "progress"
 
-    def __init__(self, stepper: TimeStepper, comm: MPI.Comm, quiet: bool):
+    def __init__(self, stepper: TimeStepper, comm: MPI.Comm, quiet: bool, terminal: bool | None = None,
+                 stream=None):
         self._stepper, self._print = stepper, not quiet and comm.rank == 0
+        self._stream = stream if stream is not None else sys.stdout
+        self._terminal = self._stream.isatty() if terminal is None else terminal
         self._started = _time.perf_counter()
+        self._bar = None
 
     def on_start(self, start: Start) -> None:
         self._started = _time.perf_counter()
+        if self._print and self._terminal:
+            from tqdm import tqdm
+
+            c = self._stepper.c
+            self._bar = tqdm(total=c.end - c.start, initial=start.t - c.start, file=self._stream, unit="s",
+                             unit_scale=False, dynamic_ncols=True, leave=True, smoothing=0.1,
+                             bar_format="{desc} {percentage:3.0f}%|{bar}| {postfix} "
+                                        "[{elapsed}<{remaining}]")
+            self._bar.set_description_str(f"t = {start.t:g} s", refresh=False)
 
     def on_accept(self, step: StepInfo) -> None:
         text = line(self._stepper, step.t, step.dt, step.result, self._started)
         log.info(text)
-        if self._print:
-            print(text, flush=True)
+        if self._bar is not None:
+            total = f"{'~' if self._stepper.c.adaptive else ''}{self._stepper.expected_steps}"
+            self._bar.set_description_str(f"t = {step.t:.4g} s", refresh=False)
+            self._bar.set_postfix_str(f"step {step.step}/{total}, dt {step.dt:.3g} s, newton "
+                                      f"{step.result.iterations}, krylov {step.result.linear_iterations}",
+                                      refresh=False)
+            self._bar.update(step.t - self._stepper.c.start - self._bar.n)
+            if step.done:
+                self.close()
+        elif self._print:
+            print(text, file=self._stream, flush=True)
+
+    def on_failure(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
