@@ -13,6 +13,11 @@ returning exit codes (:class:`poroframe.errors.ScenarioError` for bad input, wit
 
     pf.run("scenarios/terzaghi_column.toml", ranks=2)   # the same under mpirun, in a subprocess
 
+    pf.sweep("scenarios/column_biphasic.toml")           # {label: Result} of every variant
+    pf.sensitivity("scenarios/studies/phalanx_saltelli.toml", out="results/s")   # indices (dict)
+    pf.calibrate("scenarios/calibrations/phalanx_all.toml", out="results/c")    # the fit (dict)
+    pf.table("results/s/indices.csv")                     # any CSV a study wrote, as a DataFrame
+
 Overrides are a mapping ``{"table.key": value}`` (the scenario's ``--set`` keys, values as Python
 objects: numbers, strings, booleans, lists, dicts). A script started with ``mpirun -n N python3
 script.py`` may call :func:`run` with ``ranks=1``: the run then uses every rank of that job.
@@ -30,7 +35,8 @@ from typing import Any, Iterable, Mapping
 
 from poroframe.errors import ScenarioError
 
-__all__ = ["Result", "registry", "load", "variants", "check", "run", "results", "overrides_of"]
+__all__ = ["Result", "registry", "load", "variants", "check", "run", "results", "overrides_of", "sweep",
+           "sensitivity", "calibrate", "table"]
 
 
 @dataclass(frozen=True)
@@ -192,3 +198,49 @@ def results(directory: str | Path) -> Result:
 
     directory = Path(directory)
     return Result(directory, read_info(directory))
+
+
+def sweep(path: str | Path, out: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *,
+          quiet: bool = True, plugins=None) -> dict[str, Result]:
+    """Run every variant of a scenario with a ``[sweep]`` (in ``out``, default ``results/NAME``);
+    ``{label: Result}`` of the variants."""
+    from poroframe.run import default_out
+    from poroframe.studies.sweep import run_sweep
+
+    reg = plugins if plugins is not None else registry()
+    scenarios = variants(path, overrides, plugins=reg)
+    out = Path(out) if out is not None else default_out(scenarios[0][1])
+    run_sweep(scenarios, reg, out, quiet=quiet)
+    return {label: results(out / label) for label, _ in scenarios}
+
+
+def sensitivity(study: str | Path, out: str | Path | None = None, *, only: int | None = None,
+                analyse_only: bool = False, quiet: bool = True, plugins=None) -> dict:
+    """Run (resumably) and analyse a sensitivity study file; the summary: the method, the runs,
+    the failed ones, the first-/total-order (and second-order) indices as lists of dicts. The
+    tables are in ``out`` (read them with :func:`table`)."""
+    from poroframe.studies import sensitivity as studies
+
+    return studies.execute(Path(study), Path(out) if out is not None else None, only=only,
+                           analyse_only=analyse_only, registry=plugins, quiet=quiet)
+
+
+def calibrate(calibration: str | Path, out: str | Path | None = None, *, quiet: bool = True,
+              plugins=None) -> dict:
+    """Run (resumably) a calibration file; the summary: the fitted parameters with their 95 %
+    intervals and identifiability, the fit metrics, the folder with fit.png and fitted.toml."""
+    from poroframe.studies import calibration as studies
+
+    return studies.execute(Path(calibration), Path(out) if out is not None else None, registry=plugins,
+                           quiet=quiet)
+
+
+def table(path: str | Path):
+    """A CSV table a run or a study wrote (probes, indices, parameters, metrics...) as a pandas
+    DataFrame, floats read back exactly."""
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(str(path), "", "no such file")
+    return pd.read_csv(path, float_precision="round_trip")

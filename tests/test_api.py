@@ -65,3 +65,59 @@ def test_run_on_two_ranks_equals_serial(tmp_path):
     with pytest.raises(ScenarioError, match="time.dtt"):
         pf.run(TERZAGHI, tmp_path / "bad", {"time.dtt": 1.0}, ranks=2, timeout=600)
     assert not (tmp_path / "bad").exists()
+
+
+def test_sweep_runs_every_variant(tmp_path):
+    runs = pf.sweep(SCENARIOS / "column_biphasic.toml", tmp_path / "sweep",
+                    {"time.end": 12.0, "output.fields": [], "output.plot": False})
+    assert len(runs) == 3 and all(r.status == "completed" for r in runs.values())
+    assert all(r.directory.parent == tmp_path / "sweep" for r in runs.values())
+    finals = {label: r.probes.iloc[-1].to_numpy() for label, r in runs.items()}
+    assert len({tuple(v) for v in finals.values()}) == 3          # the variants differ
+
+
+def test_a_sensitivity_study_from_python(tmp_path):
+    study = tmp_path / "study.toml"
+    study.write_text(f"""[study]
+name = "s"
+scenario = "{TERZAGHI}"
+method = "study"
+samples = 2
+pair_samples = 0
+seed = 1
+jobs = 1
+set = ["time.end=20.0", "output.fields=[]", "output.plot=false"]
+[parameters.E]
+key = "phases.solid.E"
+minimum = 2e3
+maximum = 1e4
+[quantities.p]
+probe = "p_bottom"
+reduce = "mean"
+start = 15.0
+""")
+    summary = pf.sensitivity(study, tmp_path / "out")
+    assert summary["runs"] == 3 and not summary["failed_or_missing"]
+    assert [row["parameter"] for row in summary["indices"]] == ["E"]
+    assert pf.table(tmp_path / "out" / "indices.csv").shape[0] >= 1
+
+
+def test_a_calibration_from_python(tmp_path):
+    import math
+
+    from tests.studies.models import write_recordings
+    from tests.studies.test_calibration import WAVE, wave_plugin
+
+    (tmp_path / "wave.toml").write_text(WAVE)
+    t = np.arange(0.0, 100.0 + 1e-9, 5.0)
+    write_recordings(tmp_path / "data", t, 100 + 40 * np.sin(2 * math.pi * (1 + 4 * 0.7) * t / 100) + 30 * 0.3,
+                     noise=0.0, copies=4, seed=1)
+    (tmp_path / "c.toml").write_text("""[calibration]\nname = "w"\nscenario = "wave.toml"\ndata = "data"
+subjects = ["900"]\noptimiser = "least_squares"\njobs = 0\ntolerance = 1e-8\nmax_iterations = 20
+[parameters.b]\nkey = "phases.wave.b"\nminimum = 0.0\nmaximum = 1.0\ninitial = 0.5
+[parameters.a]\nkey = "phases.wave.a"\nminimum = 0.6\nmaximum = 0.8\ninitial = 0.69
+""")
+    fit = pf.calibrate(tmp_path / "c.toml", tmp_path / "fit", plugins=pf.registry([wave_plugin()]))
+    values = {p["parameter"]: p["value"] for p in fit["parameters"]}
+    assert values["a"] == pytest.approx(0.7, abs=1e-3) and values["b"] == pytest.approx(0.3, abs=1e-3)
+    assert (tmp_path / "fit" / "fitted.toml").is_file()
