@@ -71,7 +71,7 @@ for row in summary["indices"]:
 # With few runs (the quick form: N = 4, 17 runs) the Saltelli estimator's intervals are wider
 # than the indices themselves; the polynomial-chaos indices of the same runs (`*_pce`) already
 # say what theory says: E and k weigh the same (first-order ≈ 0.47 each, here), because the
-# pressure depends on them only through c = (k/μ)·M. The full form runs N = 32 (97 runs) to
+# pressure depends on them only through c = (k/μ)·M. The full form runs N = 32 (129 runs) to
 # give the Saltelli estimator itself a chance.
 #
 # Every table the study wrote is a CSV file; `pf.table` reads any of them as a DataFrame.
