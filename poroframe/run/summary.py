@@ -1,0 +1,128 @@
+"""The summary figure of a run: chosen probes in panels over one time axis, every axis with its
+unit, and behind a probe the band of a registered target (e.g. the volunteers' LDF corridor)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+# SI prefixes offered for these units (power of ten of one unit, as a name)
+_PREFIXES = {"m": {-6: "µm", -3: "mm", 0: "m"}, "m^2": {-6: "mm^2", 0: "m^2"},
+             "m^3": {-9: "mm^3", 0: "m^3"}, "Pa": {0: "Pa", 3: "kPa", 6: "MPa"},
+             "m^3 s": {-9: "mm^3 s", 0: "m^3 s"}}
+
+
+@dataclass(frozen=True)
+class Band:
+    """A reference band drawn behind ``probe``: ``median`` and the quartiles at ``t`` [s of the
+    run's time axis], named ``label`` (e.g. "volunteers, median and IQR (44 recordings)")."""
+
+    probe: str
+    t: np.ndarray
+    median: np.ndarray
+    q25: np.ndarray
+    q75: np.ndarray
+    label: str
+
+
+def quantity_unit(model, name: str) -> str:
+    """The SI unit of a probe quantity: a phase output's, a field's (or its component's), an
+    internal variable's; a curve's is the unit of the condition it drives ("" if unknown)."""
+    for phase in model.phases:
+        for out in phase.outputs:
+            if out.name == name:
+                return out.unit
+        for var in phase.internal:
+            if var.name == name:
+                return var.unit
+    for f in model.fields:
+        if name == f.name or name.startswith(f.name + "_") and name[len(f.name) + 1:] in "xyz":
+            return f.unit
+    curve = model.scenario.curves.get(name[6:]) if name.startswith("curve.") else None
+    if curve is not None:
+        for spec in model.natural:
+            if spec.value.curve is curve:
+                return spec.condition.unit
+        for spec in model.dirichlet:
+            if spec.value.curve is curve:
+                return next(f.unit for f in model.fields if f.name == spec.field)
+    return ""
+
+
+def _times(unit: str, measure: str) -> str:
+    """``unit`` times ``measure`` (m^3 or m^2), cancelling a density: kg/(m^3 s)·m^3 = kg/s."""
+    for density, rest in ((f"/({measure} s)", "/s"), (f"/{measure}", "")):
+        if unit.endswith(density):
+            return unit[: -len(density)] + rest
+    return f"{unit} {measure}"
+
+
+def probe_unit(model, spec) -> str:
+    """The unit of a probe's column: the quantity's, times m^3 (volume) or m^2 (boundary) for an
+    integral or a normal flux, % when relative to a reference time, times s when accumulated."""
+    if spec.relative_to_time >= 0:
+        return "%"
+    unit = quantity_unit(model, spec.quantity)
+    if spec.reduce in ("integral", "normal_flux"):
+        volume = spec.region == "domain" or model.regions[spec.region].dim == model.gdim
+        measure = "m^3" if volume and spec.reduce == "integral" else "m^2"
+        unit = measure if unit in ("", "-") else _times(unit, measure)
+    if spec.accumulate:
+        unit = f"{unit} s" if unit not in ("", "-") else "s"
+    return unit
+
+
+def readable(unit: str, values: np.ndarray) -> tuple[float, str]:
+    """(factor, unit) that shows ``values`` [unit] with a convenient SI prefix."""
+    finite = np.abs(values[np.isfinite(values)])
+    prefixes = _PREFIXES.get(unit)
+    if prefixes is None or finite.size == 0 or finite.max() == 0:
+        return 1.0, unit
+    power = math.floor(math.log10(finite.max()))
+    best = max((p for p in prefixes if p <= power), default=min(prefixes))
+    return 10.0 ** -best, prefixes[best]
+
+
+def _read(csv_path: Path) -> dict[str, np.ndarray]:
+    with open(csv_path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    data = np.array([[float(v) if v != "" else np.nan for v in row] for row in rows[1:]], dtype=float)
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def draw(csv_path: Path, png_path: Path, title: str, panels: Sequence[Sequence[str]],
+         units: Mapping[str, str], band: Band | None = None) -> Path:
+    """One panel per entry of ``panels`` (probe names sharing an axis), stacked over the time axis
+    [s]; each y axis labelled with the probes' unit (``units``), converted to a readable prefix."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    probes = _read(csv_path)
+    t = probes["time"]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8.0, 2.1 * len(panels) + 0.6), sharex=True,
+                             squeeze=False)
+    for ax, names in zip(axes[:, 0], panels):
+        unit = units.get(names[0], "")
+        factor, shown = readable(unit, np.concatenate([probes[n] for n in names]))
+        if band is not None and band.probe in names:
+            ax.fill_between(band.t, band.q25 * factor, band.q75 * factor, color="0.85", label=band.label)
+            ax.plot(band.t, band.median * factor, color="0.45", lw=1.0, label="median")
+        for name in names:
+            ax.plot(t, probes[name] * factor, lw=1.4, label=name)
+        ax.set_ylabel(f"{', '.join(names)}\n[{shown}]" if shown else ", ".join(names), fontsize=8)
+        ax.grid(alpha=0.3)
+        if len(names) > 1 or (band is not None and band.probe in names):
+            ax.legend(fontsize=7, loc="best")
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+    return png_path
