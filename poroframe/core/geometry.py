@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -57,22 +56,9 @@ class GeometryType:
     build: Callable[[MPI.Comm, Mapping[str, Any]], Geometry]
 
 
-_PHYSICAL_NAMES = re.compile(r"\$PhysicalNames\s*\n\s*(\d+)\s*\n(.*?)\$EndPhysicalNames", re.S)
-
-
 def msh_physical_names(path: Path) -> dict[str, Region]:
-    """Named physical groups of a gmsh ``.msh`` file (MSH 2.2 or 4.1, ASCII), read as text.
+    """Named physical groups of a gmsh ``.msh`` file (MSH 2.2 or 4.1), read as text after a check
+    of its structure (:func:`poroframe.core.msh.scan`; raises its MshError), without gmsh."""
+    from poroframe.core.msh import scan
 
-    Only the ``$PhysicalNames`` section is parsed, so this is cheap and needs no gmsh.
-    """
-    with open(path, "r", encoding="utf-8", errors="replace") as f:
-        head = f.read(1 << 20)
-    match = _PHYSICAL_NAMES.search(head)
-    if not match:
-        return {}
-    regions = {}
-    for line in match.group(2).strip().splitlines()[: int(match.group(1))]:
-        dim, tag, name = line.split(maxsplit=2)
-        name = name.strip().strip('"')
-        regions[name] = Region(name, int(dim), int(tag))
-    return regions
+    return scan(path)

@@ -8,7 +8,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from poroframe.core.parameter import REQUIRED, Parameter, validate_table
+from poroframe.core.parameter import REQUIRED, Parameter, did_you_mean, validate_table
 from poroframe.errors import ScenarioError
 
 
@@ -81,17 +81,61 @@ def parse(tables: Mapping[str, Any], keys: tuple[Parameter, ...], nominal: str,
     return tuple(out)
 
 
+def numeric_keys(scenario) -> dict[str, float]:
+    """Every dotted key of a loaded scenario that holds a number: those of its TOML, then the
+    phase parameters and the keys of its tables left at their defaults."""
+    out: dict[str, float] = {}
+
+    def walk(prefix: str, node: Mapping) -> None:
+        for k, v in node.items():
+            if isinstance(v, Mapping):
+                walk(f"{prefix}{k}.", v)
+            elif isinstance(v, (int, float)) and not isinstance(v, bool):
+                out.setdefault(f"{prefix}{k}", float(v))
+
+    walk("", scenario.raw)                      # the file's own values first
+    for spec in scenario.phases:
+        walk(f"phases.{spec.name}.", spec.parameters)
+    for table, values in (("geometry", scenario.geometry.parameters), ("time", scenario.time),
+                          ("discretisation", scenario.discretisation), ("solver", scenario.solver),
+                          ("checkpoint", scenario.checkpoint)):
+        walk(f"{table}.", values)
+    return out
+
+
 def scenario_value(scenario, key: str) -> float | None:
-    """The numeric value of a dotted key in a loaded scenario (a phase parameter left at its
-    default: the parsed phase's), or None."""
-    node: Any = scenario.raw
-    for k in key.split("."):
-        node = node.get(k) if isinstance(node, dict) else None
-    if node is None:
-        parts = key.split(".")
-        spec = next((s for s in scenario.phases if parts[:2] == ["phases", s.name]), None)
-        node = spec.parameters.get(parts[2]) if spec is not None and len(parts) == 3 else None
-    return float(node) if isinstance(node, (int, float)) and not isinstance(node, bool) else None
+    """The numeric value of a dotted key in a loaded scenario (a parameter left at its default:
+    the parsed one), or None."""
+    return numeric_keys(scenario).get(key)
+
+
+def check_keys(ranges: Sequence[ParameterRange], scenario, registry, source: str, nominal: str) -> None:
+    """Refuse (before anything runs) a range whose key holds no number in ``scenario``, or whose
+    minimum, maximum, a value inside (an integer key) or nominal value ``nominal`` the scenario
+    refuses for that key (the range of the Parameter it declares)."""
+    known = numeric_keys(scenario)
+    for r in ranges:
+        if r.key not in known:
+            raise ScenarioError(source, f"parameters.{r.name}.key", f"{r.key!r} is not a key of "
+                                f"{scenario.source} with a numeric value{did_you_mean(r.key, known)}")
+        lo, hi = r.bounds
+        values = [("minimum", r.minimum), ("maximum", r.maximum), ("", r.value(lo + 0.381966 * (hi - lo)))]
+        for where, value in values + ([(nominal, r.nominal)] if math.isfinite(r.nominal) else []):
+            _check_value(r, where, value, scenario, registry, source)
+
+
+def _check_value(r: ParameterRange, where: str, value: float, scenario, registry, source: str) -> None:
+    """Refuse ``value`` of range ``r`` if its scenario, with the key at that value, is refused."""
+    from poroframe.core import scenario as sc
+    from poroframe.studies.overrides import override
+
+    raw, extra = sc.apply_overrides(dict(scenario.raw), [override(r.key, value)])
+    try:
+        sc.parse(raw, scenario.source, registry, list(scenario.overridden) + extra)
+    except ScenarioError as e:
+        what = f"{value:g}" if where else f"{value:g}, a value inside [{r.minimum:g}, {r.maximum:g}],"
+        raise ScenarioError(source, f"parameters.{r.name}" + (f".{where}" if where else ""),
+                            f"{what} is not a value {r.key} accepts: {e.message}") from None
 
 
 def with_nominal(r: ParameterRange, scenario, source: str, nominal: str) -> ParameterRange:

@@ -7,7 +7,8 @@ from pathlib import Path
 from types import MappingProxyType
 
 from poroframe.errors import ScenarioError
-from poroframe.core.geometry import GeometryType, Region, msh_physical_names
+from poroframe.core import msh
+from poroframe.core.geometry import GeometryType, Region
 from poroframe.fem import from_gmsh_model
 from poroframe.core.hookspecs import hookimpl
 from poroframe.core.parameter import REQUIRED, Parameter
@@ -73,18 +74,36 @@ def build_column(comm, p):
 
 
 def file_regions(p, source):
-    regions = msh_physical_names(Path(p["path"]))
-    if not regions:
-        raise ScenarioError(source, "geometry.path",
-                            f"{p['path']} has no $PhysicalNames section: regions must be named")
+    """The named regions of the ``path`` mesh, its structure and ``dim`` checked (no gmsh)."""
+    regions = msh.regions(Path(p["path"]), source, "geometry.path")
+    highest = max(r.dim for r in regions.values())
+    if p["dim"] and p["dim"] != highest:
+        raise ScenarioError(source, "geometry.dim", f"dim = {p['dim']} but the physical groups of "
+                            f"{p['path']} are at most {highest}-dimensional; allowed: 0 (the mesh's) "
+                            f"or {highest}")
     return regions
+
+
+def open_msh(gmsh, comm, path: str, where: str) -> None:
+    """gmsh reads ``path`` on rank 0; a file it cannot read (or one without nodes) is a
+    ScenarioError naming it on every rank (collective over ``comm``)."""
+    error = None
+    if comm.rank == 0:
+        try:
+            gmsh.open(path)
+            if not len(gmsh.model.mesh.getNodes()[0]):
+                raise ValueError("no nodes")
+        except Exception as e:          # gmsh raises bare Exceptions with its log line
+            error = ScenarioError(path, where, f"gmsh cannot read this mesh: {e}")
+    error = comm.bcast(error, root=0)
+    if error is not None:
+        raise error
 
 
 def build_file(comm, p):
     gdim = p["dim"] or max(r.dim for r in file_regions(p, "geometry").values())
     with Gmsh() as gmsh:
-        if comm.rank == 0:
-            gmsh.open(p["path"])
+        open_msh(gmsh, comm, p["path"], "geometry.path")
         return from_gmsh_model(gmsh.model, comm, gdim=gdim)
 
 

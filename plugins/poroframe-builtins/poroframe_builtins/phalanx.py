@@ -8,12 +8,13 @@ from pathlib import Path
 from types import MappingProxyType
 
 from poroframe.errors import ScenarioError
-from poroframe.core.geometry import GeometryType, Region, msh_physical_names
+from poroframe.core import msh
+from poroframe.core.geometry import GeometryType, Region
 from poroframe.fem import from_gmsh_model
 from poroframe.core.hookspecs import hookimpl
 from poroframe.core.parameter import Parameter
 
-from poroframe_builtins.geometry import Gmsh
+from poroframe_builtins.geometry import Gmsh, open_msh
 
 MM = 1e-3
 Y0 = 20 * MM
@@ -37,7 +38,7 @@ PARAMETERS = (
 def regions(p, source):
     if not p["mesh_file"]:
         return REGIONS
-    found = msh_physical_names(Path(p["mesh_file"]))
+    found = msh.regions(Path(p["mesh_file"]), source, "geometry.mesh_file")
     missing = sorted(set(REGIONS) - set(found))
     if missing:
         raise ScenarioError(source, "geometry.mesh_file", f"{p['mesh_file']} lacks the phalanx regions "
@@ -157,11 +158,10 @@ def _generate(gmsh, p) -> None:
 def build(comm, p):
     """The phalanx mesh: ``mesh_file`` read, or generated (see :func:`_generate`)."""
     with Gmsh() as gmsh:
-        if comm.rank == 0:
-            if p["mesh_file"]:
-                gmsh.open(p["mesh_file"])
-            else:
-                _generate(gmsh, p)
+        if p["mesh_file"]:
+            open_msh(gmsh, comm, p["mesh_file"], "geometry.mesh_file")
+        elif comm.rank == 0:
+            _generate(gmsh, p)
         return from_gmsh_model(gmsh.model, comm, gdim=3)
 
 

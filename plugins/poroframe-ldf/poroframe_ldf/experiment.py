@@ -10,11 +10,12 @@ import numpy as np
 
 from poroframe_ldf.corridor import corridor, median_iqr
 from poroframe_ldf.metrics import cycle_levels, fit_metrics
-from poroframe_ldf.protocol import BASAL, HOLDS, LOADS, RELEASES, hyperaemia, ischaemia, window
+from poroframe.errors import ScenarioError
+from poroframe_ldf.protocol import BASAL, HOLDS, LOADS, RELEASES, hyperaemia, ischaemia, uncovered, window
 from poroframe_ldf.recordings import GROUPS, Recording, grid, read
 
 __all__ = ["BASAL", "GROUPS", "HOLDS", "LOADS", "RELEASES", "Recording", "STUDY", "STUDY_BASAL",
-           "STUDY_RANKSUMS_P", "corridor", "fit_metrics", "grid", "hyperaemia", "ischaemia", "levels",
+           "STUDY_RANKSUMS_P", "check", "corridor", "fit_metrics", "grid", "hyperaemia", "ischaemia", "levels",
            "median_iqr", "read", "report", "sex_difference", "simulation", "summary"]
 
 # What the study reports from these data (data/ldf/README.md): median ± IQR. Against it, % of
@@ -98,22 +99,59 @@ def sex_difference(recordings, t: np.ndarray) -> dict:
 
 
 def simulation(run_dir: Path) -> tuple[np.ndarray, np.ndarray, str]:
-    """(time from the first load ramp [s], ldf_pct [%], name) of a poroframe results directory."""
+    """(time from the first load ramp [s], ldf_pct [%], name) of a poroframe results directory;
+    one without a finite ldf_pct probe is refused naming it."""
     import tomllib
 
+    from poroframe.run.output import read_csv
+
     run_dir = Path(run_dir)
-    data = np.genfromtxt(run_dir / "probes.csv", delimiter=",", names=True)
-    raw = tomllib.loads((run_dir / "scenario.toml").read_text())
+    try:
+        header, data = read_csv(run_dir / "probes.csv")
+        raw = tomllib.loads((run_dir / "scenario.toml").read_text())
+    except (OSError, ValueError, IndexError) as e:
+        raise ScenarioError(str(run_dir), "", f"not a readable results directory ({e})") from None
+    if "ldf_pct" not in header or "time" not in header:
+        raise ScenarioError(str(run_dir / "probes.csv"), "", f"no time and ldf_pct columns; columns: "
+                            f"{', '.join(header)}")
+    time, ldf = data[:, header.index("time")], data[:, header.index("ldf_pct")]
     shift = raw.get("time", {}).get("stabilisation", 0.0)
-    ok = np.isfinite(data["ldf_pct"])
-    return data["time"][ok] - shift, data["ldf_pct"][ok], raw.get("metadata", {}).get("name", run_dir.name)
+    ok = np.isfinite(ldf)
+    if ok.sum() < 2:
+        raise ScenarioError(str(run_dir / "probes.csv"), "", "fewer than two finite ldf_pct values")
+    return time[ok] - shift, ldf[ok], raw.get("metadata", {}).get("name", run_dir.name)
+
+
+MIN_SUBJECTS = 2                    # per sex: a median/IQR, a rank-sum and a permutation test need two
+
+
+def check(recordings, folder: Path) -> None:
+    """Refuse recordings the analysis cannot use (exit 2): a sex with fewer than MIN_SUBJECTS
+    subjects, a recording without samples in a protocol window, no time common to all."""
+    for sex, name in (("M", "men"), ("F", "women")):
+        n = len({r.subject for r in recordings if r.sex == sex})
+        if n < MIN_SUBJECTS:
+            raise ScenarioError(str(Path(folder) / "index.csv"), "", f"the group {name} has {n} subject"
+                                f"{'s' * (n != 1)}; the statistics (median/IQR, rank-sum and permutation "
+                                f"tests between the sexes) need at least {MIN_SUBJECTS} subjects of each sex")
+    for r in recordings:
+        gaps = uncovered(r.time)
+        if gaps:
+            raise ScenarioError(r.file, "", f"no samples in the protocol window{'s' * (len(gaps) > 1)} "
+                                f"{', '.join(f'[{a:g}, {b:g}] s' for a, b in gaps)} (the recording covers "
+                                f"[{r.time[0]:g}, {r.time[-1]:g}] s)")
+    if len(grid(recordings)) < 2:
+        raise ScenarioError(str(folder), "", "the recordings share no common time span")
 
 
 def report(folder: Path, out: Path, simulations=()) -> dict:
-    """Write corridor.csv, summary.json, corridor.png (and comparison.png, fit_metrics.csv)."""
+    """Write corridor.csv, summary.json, corridor.png (and comparison.png, fit_metrics.csv);
+    every input is read and checked before ``out`` is created."""
     from poroframe_ldf import figures
 
     recordings = read(folder)
+    check(recordings, folder)
+    runs = [simulation(run_dir) for run_dir in simulations]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t = grid(recordings)
@@ -124,7 +162,6 @@ def report(folder: Path, out: Path, simulations=()) -> dict:
     result["sex_difference"] = sex_difference(recordings, t[t >= 0])
     figures.corridors(out / "corridor.png", t, pct)
     if simulations:
-        runs = [simulation(run_dir) for run_dir in simulations]
         rows = [{"simulation": name, "run": str(run_dir),
                  **fit_metrics(ts, ldf, t, pct["all_median"], pct["all_q25"], pct["all_q75"]), **cycle_levels(ts, ldf)}
                 for run_dir, (ts, ldf, name) in zip(simulations, runs)]

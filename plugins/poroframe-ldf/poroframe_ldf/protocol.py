@@ -27,6 +27,11 @@ def hyperaemia(time, values, cycle: int) -> float:
     return float(np.max(window(time, values, RELEASES[cycle])))
 
 
+def uncovered(time) -> list[tuple[float, float]]:
+    """The protocol's windows (basal, holds, releases) [s] in which ``time`` has no sample."""
+    return [span for span in (BASAL, *HOLDS, *RELEASES) if not ((time >= span[0]) & (time <= span[1])).any()]
+
+
 LEVELS = {"ischaemia": ischaemia, "hyperaemia": hyperaemia}     # condition -> level of a cycle
 
 

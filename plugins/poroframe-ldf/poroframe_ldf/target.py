@@ -23,6 +23,7 @@ PARAMETERS = (
               choices=tuple(rec.GROUPS)),
 )
 EXTRA = ("subjects",)
+MIN_RECORDINGS = 2                  # a median with quartiles
 
 
 def prepare(values: Mapping[str, Any], folder: Path, source: str, where: str) -> Mapping[str, Any]:
@@ -33,17 +34,25 @@ def prepare(values: Mapping[str, Any], folder: Path, source: str, where: str) ->
     data = (folder / values["data"]).resolve()
     if not (data / "index.csv").is_file():
         raise ScenarioError(source, f"{where}.data", f"{data} holds no index.csv: not a folder of LDF recordings")
-    known = rec.subjects(data)
+    recordings = rec.read(data)              # every file checked before anything runs
+    known = sorted({r.subject for r in recordings})
     missing = [s for s in subjects if s not in known]
     if missing:
         raise ScenarioError(source, f"{where}.subjects",
                             f"no recordings of {', '.join(missing)} in {data}; subjects: {', '.join(known)}")
-    return MappingProxyType({"data": data, "group": values["group"], "subjects": tuple(subjects)})
+    settings = MappingProxyType({"data": data, "group": values["group"], "subjects": tuple(subjects)})
+    label, chosen = _chosen(settings, recordings)
+    if len(chosen) < MIN_RECORDINGS:
+        key = "subjects" if subjects else "group"
+        raise ScenarioError(source, f"{where}.{key}", f"the target {label} has {len(chosen)} recording"
+                            f"{'s' * (len(chosen) != 1)} in {data}; a median and quartiles need at least "
+                            f"{MIN_RECORDINGS}")
+    return settings
 
 
-def _chosen(settings: Mapping[str, Any]):
+def _chosen(settings: Mapping[str, Any], recordings=None):
     """(label, recordings) of the target: the listed subjects', else the group's."""
-    recordings = rec.read(settings["data"])
+    recordings = rec.read(settings["data"]) if recordings is None else recordings
     if settings["subjects"]:
         return ("subject " + ", ".join(settings["subjects"]),
                 [r for r in recordings if r.subject in settings["subjects"]])

@@ -8,9 +8,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from poroframe.core import scenario as sc
-from poroframe.errors import ScenarioError
+from poroframe.errors import ScenarioError, SolveError
 from poroframe.run.output import atomic_write
-from poroframe.studies.batch import run_point
+from poroframe.studies.batch import run_point, status_of
 from poroframe.studies.calibration.analysis import DETERMINED, metrics, uncertainty
 from poroframe.studies.calibration.evaluations import PENALTY, Evaluations, residuals_of, simulated, weights
 from poroframe.studies.calibration.file import Calibration, load
@@ -57,6 +57,9 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
         ev.pool.shutdown(wait=True)
     wall = _time.perf_counter() - t0
     _log_session(out, wall, before, len(ev.index))
+    if not any(status_of(out / "evals" / f"{i:05d}") == "completed" for i in ev.index.values()):
+        raise SolveError(f"{out}: none of the {len(ev.index)} evaluations completed (see evals/*/run.json); "
+                         "nothing fitted, no report written")
     return report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry)
 
 

@@ -146,27 +146,60 @@ def _compare(path: Path, table: Mapping) -> tuple[Path, ...]:
 def _fix_from(path: Path, table: Mapping, parameters) -> tuple[ParameterRange, ...]:
     """Fix the parameters whose sensitivity index in ``fix_from`` is below ``fix_below``."""
     source = (path.parent / table["fix_from"]).resolve()
-    try:
-        with open(source, newline="") as f:
-            rows = list(csv.DictReader(f))
-    except OSError as e:
-        raise ScenarioError(str(path), "calibration.fix_from", f"cannot read {source}: {e}") from e
     method, _, column = table["fix_index"].rpartition(":")
-    index = {}
-    for r in rows:
-        if r.get(column) not in (None, "") and (not method or r.get("method") == method):
-            index.setdefault(r["parameter"], float(r[column]))
-    if not index:
-        raise ScenarioError(str(path), "calibration.fix_index", f"{source} has no values in column {column!r}"
-                            + (f" for method {method!r}" if method else ""))
+    index = _indices(path, source, column, method)
     below = table["fix_below"]
     return tuple(replace(p, fixed=True, fixed_by=f"{column} = {index[p.name]:.3g} < {below:g} in {source.name}")
                  if p.name in index and index[p.name] < below else p for p in parameters)
 
 
+def _indices(path: Path, source: Path, column: str, method: str) -> dict[str, float]:
+    """{parameter: index} of column ``column`` (rows of ``method`` only, if given) of the
+    ``fix_from`` table ``source``; a table without them, or with a value that is no number, is
+    refused naming it (and the line)."""
+    where = "calibration.fix_from"
+    try:
+        with open(source, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            rows = [(reader.line_num, r) for r in reader]
+            header = reader.fieldnames or []
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise ScenarioError(str(path), where, f"cannot read {source}: {getattr(e, 'strerror', None) or e}") from None
+    needed = ["parameter", column] + (["method"] if method else [])
+    missing = [c for c in needed if c not in header]
+    if missing:
+        raise ScenarioError(str(path), where, f"{source} has no column {', '.join(missing)} (columns: "
+                            f"{', '.join(header) or 'none: the file is empty'}); expected a sensitivity indices.csv")
+    index: dict[str, float] = {}
+    for line, r in rows:
+        if r.get(column) in (None, "") or (method and r.get("method") != method):
+            continue
+        try:
+            value = float(r[column])
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise ScenarioError(str(path), where, f"{source}, line {line}: column {column}: {r[column]!r} "
+                                "is not a finite number")
+        index.setdefault(r["parameter"], value)
+    if not index:
+        raise ScenarioError(str(path), "calibration.fix_index", f"{source} has no values in column {column!r}"
+                            + (f" for method {method!r}" if method else ""))
+    return index
+
+
 def _with_initial(cal: Calibration, registry) -> Calibration:
     """Fill each missing initial value from the scenario (validated through a load)."""
+    from poroframe.core.model import prepare
+
     scenario = sc.load(cal.scenario, registry, list(cal.sets))
+    prepare(scenario, registry)
+    ranges.check_keys(cal.parameters, scenario, registry, str(cal.source), "initial")
+    probes = [p.name for p in scenario.probes]
+    if cal.table["probe"] not in probes:
+        raise ScenarioError(str(cal.source), "calibration.probe", f"no probe {cal.table['probe']!r} in "
+                            f"{cal.scenario}{did_you_mean(cal.table['probe'], probes)}; probes: "
+                            f"{', '.join(probes) or 'none'}")
     params = []
     for p in cal.parameters:
         p = ranges.with_nominal(p, scenario, str(cal.source), "initial")

@@ -11,9 +11,9 @@ from typing import Sequence
 
 import numpy as np
 
-from poroframe.errors import ScenarioError
+from poroframe.errors import ScenarioError, SolveError
 from poroframe.studies import overrides
-from poroframe.studies.batch import run_point, status_of, wall_of
+from poroframe.studies.batch import message_of, run_point, status_of, wall_of
 from poroframe.studies.ranges import design_thetas
 from poroframe.studies.rows import write_rows
 from poroframe.studies.sensitivity.methods import METHODS, salib_problem, study_fit
@@ -67,13 +67,17 @@ def execute(path: Path, out: Path | None = None, only: int | None = None, analys
     study = load(path)
     registry = registry or load_registry()
     out = Path(out) if out else Path("results") / study.table["name"]
-    (out / "runs").mkdir(parents=True, exist_ok=True)
     base = base_values(study, registry)
     X, labels = design(study, base)
-    write_design(out / "samples.csv", study.names, X, labels)
-    t0 = _time.perf_counter()
     if only is not None and not 0 <= only < len(X):
-        raise ScenarioError("--only", "", f"sample index {only} not in 0..{len(X) - 1}")
+        raise ScenarioError("--only", "", f"sample index {only} not in 0..{len(X) - 1} (the study has "
+                            f"{len(X)} runs)")
+    if analyse_only and not any(status_of(_run_dir(out, i)) == "completed" for i in range(len(X))):
+        raise ScenarioError("--analyse-only", "", f"no completed run in {out / 'runs'} to analyse: run the "
+                            "study first (without --analyse-only)")
+    write_design(out / "samples.csv", study.names, X, labels)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    t0 = _time.perf_counter()
     if not analyse_only:
         _run_missing(study, out, X, [only] if only is not None else range(len(X)), registry, quiet)
     if only is not None:
@@ -83,10 +87,13 @@ def execute(path: Path, out: Path | None = None, only: int | None = None, analys
 
 def analyse(study: Study, out: Path, X, labels, base, wall: float) -> dict:
     """Indices of the completed runs; write runs.csv, indices.csv, second_order.csv, summary.json
-    and the plots."""
+    and the plots. None completed: runs.csv only, and a SolveError (exit 1)."""
+    statuses = [status_of(_run_dir(out, i)) or "missing" for i in range(len(X))]
+    if "completed" not in statuses:
+        write_runs(out / "runs.csv", study.names, study.quantity, X, labels, np.full(len(X), np.nan), statuses)
+        raise _all_failed(out, len(X))
     base_run = base_curve(study, _run_dir(out, 0))
     Y = np.array([quantity(study, _run_dir(out, i), base_run) for i in range(len(X))])
-    statuses = [status_of(_run_dir(out, i)) or "missing" for i in range(len(X))]
     write_runs(out / "runs.csv", study.names, study.quantity, X, labels, Y, statuses)
     summary = {"method": study.table["method"], "runs": len(X),
                "failed_or_missing": [i for i, s in enumerate(statuses) if s != "completed"],
@@ -107,6 +114,14 @@ def analyse(study: Study, out: Path, X, labels, base, wall: float) -> dict:
     except Exception as e:  # a plot must not hide the numbers
         print(f"poroframe sensitivity: plot failed: {e}", file=sys.stderr)
     return summary
+
+
+def _all_failed(out: Path, runs: int) -> SolveError:
+    """The error of a study none of whose runs completed, with the first failure's last line."""
+    messages = (message_of(_run_dir(out, i)).strip() for i in range(runs))
+    first = next((m.splitlines()[-1][:300] for m in messages if m), "")
+    return SolveError(f"{out}: none of the {runs} runs completed (see runs.csv; no indices written)"
+                      + (f"; the first failure: {first}" if first else ""))
 
 
 def _surrogate(study: Study, X, Y, rows: list[dict], second: list[dict]) -> dict:

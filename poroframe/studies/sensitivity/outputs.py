@@ -20,6 +20,7 @@ def write_design(path: Path, names, X, labels) -> None:
             raise ScenarioError(str(path), "", "the study directory holds another design (the study "
                                 "file changed): use another --out")
         return
+    path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, text)        # array tasks may write it at once: never half-written
 
 

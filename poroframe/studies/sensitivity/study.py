@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from poroframe.core import scenario as sc
-from poroframe.core.parameter import REQUIRED, Parameter, validate_table
+from poroframe.core.parameter import REQUIRED, Parameter, did_you_mean, validate_table
 from poroframe.errors import ScenarioError
 from poroframe.studies import overrides, ranges
 from poroframe.studies.ranges import ParameterRange
@@ -80,6 +80,23 @@ def load(path: Path) -> Study:
 
 
 def base_values(study: Study, registry) -> list[float]:
-    """Each parameter's base value: given, else the scenario's (validated through a load)."""
+    """Each parameter's base value: given, else the scenario's; the scenario (a full check, no
+    mesh), the parameter keys and bounds and the quantities' probes are checked first."""
     scenario = sc.load(study.scenario, registry, list(study.sets))
+    check(study, scenario, registry)
     return [ranges.with_nominal(p, scenario, str(study.source), "base").nominal for p in study.parameters]
+
+
+def check(study: Study, scenario, registry) -> None:
+    """Refuse a study its scenario cannot run: a scenario the model refuses, a parameter key
+    without a numeric value or with bounds the key does not allow, a quantity of no probe."""
+    from poroframe.core.model import prepare
+
+    prepare(scenario, registry)
+    ranges.check_keys(study.parameters, scenario, registry, str(study.source), "base")
+    probes = [p.name for p in scenario.probes]
+    for name, q in study.quantities.items():
+        if q["probe"] not in probes:
+            raise ScenarioError(str(study.source), f"quantities.{name}.probe", f"no probe {q['probe']!r} in "
+                                f"{study.scenario}{did_you_mean(q['probe'], probes)}; probes: "
+                                f"{', '.join(probes) or 'none'}")
