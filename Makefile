@@ -9,7 +9,7 @@ env:            ## build (once) and check the FEniCSx 0.9 environment
 	$(FENICSX) poroframe --version
 
 run:            ## the main job (SCENARIO=...)
-	$(FENICSX) poroframe run $(SCENARIO) $(if $(OUT),--out $(OUT))
+	$(FENICSX) poroframe run $(SCENARIO) --overwrite $(if $(OUT),--out $(OUT))
 
 test:           ## unit, verification and 2-rank MPI tests
 	$(FENICSX) python3 -m pytest -q -p no:cacheprovider --durations=15 $(PYTEST_ARGS)
@@ -18,7 +18,7 @@ bench:          ## benchmarks (long): CSV + PNG under benchmarks/results/
 	$(FENICSX) python3 -m pytest -q -p no:cacheprovider -m benchmark -o addopts="" benchmarks $(PYTEST_ARGS)
 
 compare:        ## the three phalanx sets (full protocol) against the in-vivo LDF corridor
-	for s in 1 2 3; do $(FENICSX) poroframe run scenarios/phalanx_set$$s.toml --quiet --out results/phalanx_set$$s || exit 1; done
+	for s in 1 2 3; do $(FENICSX) poroframe run scenarios/phalanx_set$$s.toml --quiet --overwrite --out results/phalanx_set$$s || exit 1; done
 	$(FENICSX) poroframe experiment --out results/experiment \
 	  --simulations results/phalanx_set1 results/phalanx_set2 results/phalanx_set3
 

@@ -46,7 +46,7 @@ print("phases:", [p.name for p in model.phases], "fields:", [f.name for f in mod
 # ## Run and read the probes
 
 # %%
-result = pf.run(scenario, OUT)
+result = pf.run(scenario, OUT / "run", overwrite=True)       # replaces an earlier run of this example
 print(result.status, f"in {result.statistics['wall_time_s']:.1f} s,", result.statistics["steps"], "steps")
 probes = result.probes
 probes.head()

@@ -53,7 +53,7 @@ if QUICK:
     overrides.update({"time.end": 110.0, "geometry.size_probe": 1e-3, "geometry.size_inlet": 2e-3,
                       "geometry.size_far": 3e-3})
 scenario = pf.load(ROOT / "scenarios" / "phalanx_set2.toml", overrides)
-result = pf.run(scenario, OUT / "run")
+result = pf.run(scenario, OUT / "run", overwrite=True)
 shift = scenario.time["stabilisation"]
 probes = result.probes.dropna(subset=["ldf_pct"])
 model_t = probes.index.to_numpy() - shift

@@ -147,16 +147,18 @@ def _load(path, overrides, reg):
 
 
 def run(scenario, out: str | Path | None = None, overrides: Mapping[str, Any] | None = None, *,
-        ranks: int = 1, quiet: bool = True, plugins=None, timeout: float | None = None) -> Result:
+        ranks: int = 1, quiet: bool = True, plugins=None, timeout: float | None = None,
+        overwrite: bool = False) -> Result:
     """Run a scenario (a path, or a Scenario from :func:`load`) and return its :class:`Result`.
 
-    ``out``: the results directory (default ``results/NAME``). ``ranks > 1`` runs it under
-    ``mpirun -n ranks`` in a subprocess (a path is then required; ``plugins`` must be installed
-    ones) and raises :class:`RuntimeError` with the command's output if it fails. Otherwise the run
+    ``out``: the results directory (default ``results/NAME``), new or empty; an existing results
+    directory is replaced only with ``overwrite`` (as ``poroframe run --overwrite``).
+    ``ranks > 1`` runs it under ``mpirun -n ranks`` in a subprocess (a path is then required;
+    ``plugins`` must be installed ones) and raises :class:`RuntimeError` with the command's output if it fails. Otherwise the run
     is in this process, on every rank of ``MPI.COMM_WORLD``.
     """
     if ranks > 1:
-        return _run_mpi(scenario, out, overrides, ranks, quiet, timeout)
+        return _run_mpi(scenario, out, overrides, ranks, quiet, timeout, overwrite)
     from poroframe.run import default_out
     from poroframe.run import run as run_scenario
 
@@ -166,11 +168,11 @@ def run(scenario, out: str | Path | None = None, overrides: Mapping[str, Any] | 
     elif overrides:
         raise ScenarioError(scenario.source, "", "overrides go with a path; this scenario is loaded already")
     out = Path(out) if out is not None else default_out(scenario)
-    info = run_scenario(scenario, reg, out, quiet=quiet)
+    info = run_scenario(scenario, reg, out, quiet=quiet, overwrite=overwrite)
     return Result(out, info)
 
 
-def _run_mpi(path, out, overrides, ranks: int, quiet: bool, timeout) -> Result:
+def _run_mpi(path, out, overrides, ranks: int, quiet: bool, timeout, overwrite: bool = False) -> Result:
     if hasattr(path, "raw"):
         raise ScenarioError(path.source, "", "ranks > 1 runs in a subprocess: give the scenario's path "
                             "and overrides, not a loaded scenario")
@@ -182,6 +184,8 @@ def _run_mpi(path, out, overrides, ranks: int, quiet: bool, timeout) -> Result:
            "--out", str(out)] + [a for item in overrides_of(overrides) for a in ("--set", item)]
     if quiet:
         cmd.append("--quiet")
+    if overwrite:
+        cmd.append("--overwrite")
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
                        env=dict(os.environ, PYTHONUNBUFFERED="1"))
     if p.returncode == 2:                    # bad input: the command's own one-line message

@@ -10,8 +10,12 @@ from typing import Callable
 
 from poroframe.errors import PluginError, PoroframeError, ScenarioError
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_STOPPED = 0, 1, 2, 3
 _LABELS = {2: "error", 3: "stopped"}
+EXIT_CODES = ("exit status: 0 done; 1 a run failed (a solve did not converge: its results directory "
+              "keeps what was computed); 2 bad input (a scenario, option or file refused, nothing "
+              "written); 3 interrupted by SIGTERM/SIGUSR1 (resumable with poroframe run --resume DIR "
+              "when a checkpoint was written)")
 
 
 def _registry():
@@ -49,11 +53,11 @@ def cmd_plugins(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from poroframe.core.model import prepare
+    from poroframe.run import check
 
     registry, scenarios = _load(args)
     for label, sc in scenarios:
-        model = prepare(sc, registry)
+        model = check(sc, registry)
         print(f"{args.file}{' [' + label + ']' if label else ''}: ok — phases "
               f"{', '.join(p.name for p in model.phases)}; fields {', '.join(f.name for f in model.fields)}; "
               f"{len(model.dirichlet)} Dirichlet and {len(model.natural)} natural conditions; "
@@ -62,37 +66,22 @@ def cmd_check(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from poroframe.run import default_out, resume_run, run
-
-    from mpi4py import MPI
-
-    from poroframe.studies.sweep import run_sweep
-
-    if args.resume:
-        if args.out:
-            raise ScenarioError("--out", "", "--resume continues in its own directory; leave --out out")
-        before = _status(args.resume)
-        info = resume_run(Path(args.resume), _registry(), overrides=args.set or (),
-                          scenario_file=Path(args.file) if args.file else None, quiet=args.quiet)
-        if MPI.COMM_WORLD.rank == 0:
-            if before == "completed":
-                print(f"poroframe: {args.resume} is a completed run; nothing to resume")
-            else:
-                seg = info["segments"][-1]
-                print(f"poroframe: resumed from step {seg['from_step']} ({seg['checkpoint']}); "
-                      f"{info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {args.resume}/")
-        return EXIT_OK
+    if args.out is not None and not args.out.strip():
+        raise ScenarioError("--out", "", "an empty results directory name; give a folder, or leave --out "
+                                         "out for results/<metadata.name>")
+    if args.resume is not None:
+        return _resume(args)
     if not args.file:
         raise ScenarioError("poroframe run", "", "give a scenario file, or --resume DIR")
+    from mpi4py import MPI
+
+    from poroframe.run import default_out, run
+
     registry, scenarios = _load(args)
-    out = Path(args.out) if args.out else default_out(scenarios[0][1])
+    out = Path(args.out) if args.out is not None else default_out(scenarios[0][1])
     if len(scenarios) > 1 or scenarios[0][0]:
-        summary = run_sweep(scenarios, registry, out, quiet=args.quiet)
-        if MPI.COMM_WORLD.rank == 0:
-            print(f"poroframe: sweep {summary['status']} ({len(scenarios)} variants); results in {out}/, "
-                  f"all variants in {out}/sweep.png")
-        return EXIT_OK
-    info = run(scenarios[0][1], registry, out, quiet=args.quiet)
+        return _sweep(args, registry, scenarios, out)
+    info = run(scenarios[0][1], registry, out, quiet=args.quiet, overwrite=args.overwrite)
     if MPI.COMM_WORLD.rank == 0:
         print(f"poroframe: {info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {out}/")
         plots = sorted(out.glob("*.png")) + sorted(out.glob("*/*.png"))
@@ -100,6 +89,53 @@ def cmd_run(args) -> int:
             print("plots: " + ", ".join(str(p) for p in plots))
         if (out / "fields").is_dir() and any((out / "fields").iterdir()):
             print(f"fields (ParaView, VTX): {out / 'fields'}/")
+    return EXIT_OK
+
+
+def _resume(args) -> int:
+    from mpi4py import MPI
+
+    from poroframe.run import resume_run
+
+    if args.out is not None:
+        raise ScenarioError("--out", "", "--resume continues in its own directory; leave --out out")
+    if args.overwrite:
+        raise ScenarioError("--overwrite", "", "--resume continues its directory; it replaces nothing")
+    before = _status(args.resume)
+    info = resume_run(Path(args.resume), _registry(), overrides=args.set or (),
+                      scenario_file=Path(args.file) if args.file else None, quiet=args.quiet)
+    if MPI.COMM_WORLD.rank == 0:
+        if before == "completed":
+            print(f"poroframe: {args.resume} is a completed run; nothing to resume")
+        else:
+            seg = info["segments"][-1]
+            print(f"poroframe: resumed from step {seg['from_step']} ({seg['checkpoint']}); "
+                  f"{info['status']} in {info['statistics']['wall_time_s']:.1f} s; results in {args.resume}/")
+    return EXIT_OK
+
+
+def _sweep(args, registry, scenarios, out: Path) -> int:
+    """Every variant checked (model, PETSc options) before anything is written; an existing
+    sweep directory replaced only with --overwrite."""
+    import shutil
+
+    from mpi4py import MPI
+
+    from poroframe.run import check
+    from poroframe.run.output import check_out_dir
+    from poroframe.studies.sweep import run_sweep
+
+    comm = MPI.COMM_WORLD
+    clear = check_out_dir(out, comm, args.overwrite)
+    for _, s in scenarios:
+        check(s, registry)
+    if clear and comm.rank == 0:
+        shutil.rmtree(out)
+    comm.barrier()
+    summary = run_sweep(scenarios, registry, out, quiet=args.quiet)
+    if comm.rank == 0:
+        print(f"poroframe: sweep {summary['status']} ({len(scenarios)} variants); results in {out}/, "
+              f"all variants in {out}/sweep.png")
     return EXIT_OK
 
 
@@ -187,7 +223,11 @@ def _scenario_arguments(p: argparse.ArgumentParser, optional: bool = False) -> N
 
 def _run_arguments(p: argparse.ArgumentParser) -> None:
     _scenario_arguments(p, optional=True)
-    p.add_argument("--out", help="results directory (default results/<metadata.name>)")
+    p.add_argument("--out", help="results directory (default results/<metadata.name>); new or empty, "
+                   "or an existing results directory with --overwrite")
+    p.add_argument("--overwrite", action="store_true", help="replace the results directory if it holds "
+                   "a finished (completed, failed or interrupted) run; never one holding files that are "
+                   "not poroframe's, nor a live run")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--resume", metavar="DIR", help="continue the killed, stopped or failed run "
                    "in results directory DIR from its newest good checkpoint (any number of "
@@ -240,12 +280,14 @@ def commands(registry) -> tuple[Command, ...]:
 
 def build_parser(registry=None) -> argparse.ArgumentParser:
     """The argument parser of every command (the plugins' from ``registry``, default: the installed ones)."""
-    parser = argparse.ArgumentParser(prog="poroframe", description=__doc__.split(":", 1)[0] + ".")
+    parser = argparse.ArgumentParser(prog="poroframe", description=__doc__.split(":", 1)[0] + ".",
+                                     epilog=EXIT_CODES)
     parser.add_argument("--version", action="store_true",
                         help="print the versions of poroframe, DOLFINx, PETSc, petsc4py, MPI and BLAS")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for command in commands(registry or _registry()):
-        p = sub.add_parser(command.name, help=command.help, description=command.description or command.help)
+        p = sub.add_parser(command.name, help=command.help, description=command.description or command.help,
+                           epilog=EXIT_CODES)
         command.add_arguments(p)
         p.set_defaults(func=command.run)
     return parser
@@ -268,6 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     except PoroframeError as e:
         print(f"poroframe {args.command}: {_LABELS.get(e.exit_code, 'failed')}: {e}", file=sys.stderr)
         return e.exit_code
+    except KeyboardInterrupt:           # Ctrl-C: the run's status says interrupted too
+        print(f"poroframe {args.command}: stopped: interrupted by the user", file=sys.stderr)
+        return EXIT_STOPPED
 
 
 if __name__ == "__main__":

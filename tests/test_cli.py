@@ -41,6 +41,15 @@ def test_help_on_every_command():
         assert r.returncode == 0 and "usage:" in r.stdout
 
 
+def test_help_documents_the_exit_codes_on_every_command():
+    for cmd in ([], ["check"], ["run"], ["plugins"], ["schema"], ["sensitivity"], ["calibrate"], ["experiment"]):
+        r = subprocess.run([sys.executable, "-m", "poroframe.cli", *cmd, "--help"], capture_output=True, text=True)
+        text = " ".join(r.stdout.split())
+        assert "exit status: 0 done; 1 a run failed" in text and "2 bad input" in text and "3 interrupted" in text
+    r = subprocess.run([sys.executable, "-m", "poroframe.cli", "run", "--help"], capture_output=True, text=True)
+    assert "--overwrite" in r.stdout
+
+
 def test_check_accepts_the_scenario(capsys):
     assert main(["check", str(TERZAGHI)]) == 0
     assert "ok" in capsys.readouterr().out

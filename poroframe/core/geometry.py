@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
@@ -54,11 +53,3 @@ class GeometryType:
     parameters: tuple[Parameter, ...]
     regions: Callable[[Mapping[str, Any], str], Mapping[str, Region]]
     build: Callable[[MPI.Comm, Mapping[str, Any]], Geometry]
-
-
-def msh_physical_names(path: Path) -> dict[str, Region]:
-    """Named physical groups of a gmsh ``.msh`` file (MSH 2.2 or 4.1), read as text after a check
-    of its structure (:func:`poroframe.core.msh.scan`; raises its MshError), without gmsh."""
-    from poroframe.core.msh import scan
-
-    return scan(path)

@@ -154,3 +154,9 @@ def regions(path: Path, source: str, where: str) -> dict[str, Region]:
                                            "with named physical groups") from None
     except OSError as e:
         raise ScenarioError(source, where, f"cannot read {path}: {e.strerror or e}") from None
+
+
+def msh_physical_names(path: Path) -> dict[str, Region]:
+    """Named physical groups of a gmsh ``.msh`` file (MSH 2.2 or 4.1), read as text after a check
+    of its structure (:func:`scan`; raises MshError), without gmsh."""
+    return scan(path)

@@ -4,6 +4,7 @@ schemas into frozen, typed objects."""
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -286,6 +287,10 @@ def _curve(name: str, table: Mapping, blame: _Blame) -> Curve:
                                                         for x in p) for p in points):
         raise ScenarioError(blame(where + ".points"), where + ".points",
                             "expected a non-empty list of [time, value] pairs of numbers")
+    for i, p in enumerate(points):
+        if not all(math.isfinite(x) for x in p):
+            raise ScenarioError(blame(where + ".points"), where + ".points",
+                                f"point {i + 1} {p!r} is not finite; allowed: finite [time (s), value] pairs")
     times = [float(p[0]) for p in points]
     if any(b < a for a, b in zip(times, times[1:])):
         raise ScenarioError(blame(where + ".points"), where + ".points", "times must not decrease")
@@ -299,6 +304,7 @@ def value_spec(value: Any, curves: Mapping[str, Curve], source: str, where: str)
     """A number, ``"initial"`` (the field's initial value), a curve name, or
     ``{curve = NAME, scale = x}``."""
     if isinstance(value, (int, float)) and not isinstance(value, bool):
+        _finite(value, source, where)
         return Value(Curve.constant(value), 1.0, f"{value:g}")
     if value == "initial":
         return Value(Curve.constant(0.0), 1.0, "initial", from_initial=True)
@@ -310,6 +316,7 @@ def value_spec(value: Any, curves: Mapping[str, Curve], source: str, where: str)
         scale = value.get("scale", 1.0)
         if isinstance(scale, bool) or not isinstance(scale, (int, float)):
             raise ScenarioError(source, where + ".scale", f"expected a number, got {scale!r}")
+        _finite(scale, source, where + ".scale")
         name = value.get("curve")
     else:
         name, scale = value, 1.0
@@ -321,6 +328,24 @@ def value_spec(value: Any, curves: Mapping[str, Curve], source: str, where: str)
             source, where, f"unknown curve {name!r}; curves defined in [curves]: "
                            f"{', '.join(sorted(curves)) or 'none'}")
     return Value(curves[name], float(scale), f"{scale:g}*{name}" if scale != 1 else name)
+
+
+def _finite(value: float, source: str, where: str) -> None:
+    """Refuse NaN and infinities (a boundary value, a scale, a PETSc option...)."""
+    if not math.isfinite(value):
+        raise ScenarioError(source, where, f"value {value!r} is not finite; allowed: a finite number")
+
+
+def _metadata(raw: Mapping, blame: _Blame) -> Mapping[str, Any]:
+    """``[metadata]``; ``name`` names the default results directory ``results/NAME``, so it is
+    one plain folder name (no path separators, not ``.`` or ``..``)."""
+    metadata = validate_table(METADATA, _table(raw, "metadata", blame), blame("metadata"), "metadata")
+    name = metadata["name"]
+    if not name.strip() or "/" in name or "\\" in name or name.strip() in (".", "..") or "\0" in name:
+        raise ScenarioError(blame("metadata.name"), "metadata.name",
+                            f"{name!r} is not a plain folder name; allowed: a name without '/', '\\' "
+                            "or '..' (the default results directory is results/NAME)")
+    return metadata
 
 
 def _law_parameters(name: str, phase_type, chosen: Mapping[str, Any]) -> tuple[Parameter, ...]:
@@ -429,6 +454,9 @@ def _solver(raw: Mapping, blame: _Blame) -> tuple[Mapping[str, Any], Mapping[str
     if not isinstance(petsc, dict) or not all(isinstance(v, (str, int, float, bool)) for v in petsc.values()):
         raise ScenarioError(blame("solver.petsc"), "solver.petsc",
                             "expected a table of PETSc options (name = string, number or boolean)")
+    for key, value in petsc.items():
+        if isinstance(value, float):
+            _finite(value, blame(f"solver.petsc.{key}"), f"solver.petsc.{key}")
     return solver, MappingProxyType(dict(petsc))
 
 
@@ -461,7 +489,8 @@ def _output(raw: Mapping, time: Mapping[str, Any], blame: _Blame) -> _Output:
         raise ScenarioError(blame("output.fields"), "output.fields", "expected a list of names")
     snapshots = output.get("snapshots", [])
     if not isinstance(snapshots, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                   and time["start"] < v for v in snapshots):
+                                                   and math.isfinite(v) and time["start"] < v
+                                                   for v in snapshots):
         raise ScenarioError(blame("output.snapshots"), "output.snapshots",
                             f"expected a list of times after the start ({time['start']:g} s); times "
                             "after the end are ignored (a shortened run keeps its scenario)")
@@ -494,7 +523,7 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     if "sweep" in raw:
         raise ScenarioError(blame("sweep"), "sweep", "a sweep is expanded by poroframe.studies.sweep.load_all "
                                                      "before parsing")
-    metadata = validate_table(METADATA, _table(raw, "metadata", blame), blame("metadata"), "metadata")
+    metadata = _metadata(raw, blame)
     geometry = _geometry(raw, registry, blame)
     discretisation = validate_table(DISCRETISATION, _table(raw, "discretisation", blame),
                                     blame("discretisation"), "discretisation")

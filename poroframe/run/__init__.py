@@ -4,8 +4,6 @@ the time loop inside the results directory's lifecycle (see :mod:`poroframe.run.
 from __future__ import annotations
 
 import logging
-import os
-import socket
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,22 +15,22 @@ from poroframe.core.model import Model, prepare
 from poroframe.core.plugin import Registry
 from poroframe.core.scenario import Scenario
 from poroframe.errors import ScenarioError
-from poroframe.fem import solvers
+from poroframe.fem import options, solvers
 from poroframe.fem.problem import Problem
 from poroframe.run import checkpoint, lifecycle
 from poroframe.run.checkpointing import CheckpointWriter
 from poroframe.run.fields import FieldOutput
 from poroframe.run.loop import TimeLoop
-from poroframe.run.output import ResultsDirectory, read_info
-from poroframe.run.probes import Accumulate, ProbeHistory, Relative, build_probes, rate_probes
+from poroframe.run.output import ResultsDirectory, alive, check_out_dir, read_info
+from poroframe.run.probes import Accumulate, ProbeHistory, Relative, build_probes, check_regions, rate_probes
 from poroframe.run.progress import Progress
 from poroframe.run.schemes import BackwardEuler
 from poroframe.run.signals import StopOnSignal, StopSignals
-from poroframe.run.slices import Slices
+from poroframe.run.slices import Slices, check_planes
 from poroframe.run.statistics import Statistics
 from poroframe.run.stepping import StepControl, TimeStepper, must_points
 
-__all__ = ["Accumulate", "Relative", "default_out", "petsc_options", "resume_run", "run"]
+__all__ = ["Accumulate", "Relative", "check", "check_petsc", "default_out", "petsc_options", "resume_run", "run"]
 
 log = logging.getLogger("poroframe")
 
@@ -42,17 +40,38 @@ def petsc_options(scenario: Scenario) -> dict:
     return solvers.petsc_options(scenario.solver, scenario.petsc_options)
 
 
+def check_petsc(scenario: Scenario) -> None:
+    """Refuse (exit 2) a raw ``[solver.petsc]`` option PETSc refuses or does not read."""
+    for key, why in options.problems(solvers.petsc_options(scenario.solver), scenario.petsc_options):
+        raise ScenarioError(scenario.blame(f"solver.petsc.{key}"), f"solver.petsc.{key}", why)
+
+
+def check(scenario: Scenario, registry: Registry) -> Model:
+    """Everything about a run that can be checked without its mesh (exit 2 on bad input):
+    the model, the raw PETSc options; warns (stderr) of an absurd step count."""
+    model = prepare(scenario, registry)
+    check_petsc(scenario)
+    lifecycle.warn_of_step_count(scenario, MPI.COMM_WORLD)
+    return model
+
+
 def default_out(scenario: Scenario) -> Path:
     return Path("results") / scenario.metadata["name"]
 
 
 def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: MPI.Comm = MPI.COMM_WORLD,
         quiet: bool = False, resume: checkpoint.Found | None = None,
-        previous: dict | None = None) -> dict:
+        previous: dict | None = None, overwrite: bool = False) -> dict:
     """Run a validated scenario; write the results directory ``out``; return run.json's dict.
 
-    With ``resume`` (a checkpoint of ``out``, whose run.json is ``previous``) the run continues
-    from that checkpoint instead of starting afresh (see :func:`resume_run`).
+    ``out`` may be new or empty; an existing results directory is replaced only with
+    ``overwrite`` (never one holding other files or a live run: see
+    :func:`poroframe.run.output.check_out_dir`). With ``resume`` (a checkpoint of ``out``,
+    whose run.json is ``previous``) the run continues from that checkpoint instead of starting
+    afresh (see :func:`resume_run`).
+
+    Everything is checked before the directory is written: the scenario, the PETSc options,
+    the directory, then the mesh (empty probe regions, slice planes outside it).
 
     Raises ScenarioError/PluginError (bad input, nothing written), SolveError (the results
     directory then holds everything up to the failure, with status ``failed``) or RunStopped
@@ -60,18 +79,25 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
     """
     wall0 = _time.perf_counter()
     model = prepare(scenario, registry)
+    check_petsc(scenario)
     out = Path(out) if out is not None else default_out(scenario)
     if resume is not None:
         checkpoint.check_compatible(resume, scenario, registry, model)
-    results = lifecycle.open_results(scenario, registry, out, comm, resume, previous)
+    else:
+        check_out_dir(out, comm, overwrite)
+    geometry, read_s = _geometry(scenario, registry, comm, resume)
+    check_regions(geometry, scenario.probes, scenario.blame, comm)
+    check_planes(geometry, scenario.slices, scenario.blame, comm)
+    lifecycle.warn_if_absurd(scenario, model, geometry, comm, resume is not None)
+    results = lifecycle.open_results(scenario, registry, out, comm, resume, previous, overwrite)
     previous_stats = resume.manifest["observers"]["statistics"]["statistics"] if resume is not None else None
     setting = _Setting(scenario, registry, model, out, comm, quiet, resume, results,
                        Statistics(results, comm, wall0, previous_stats))
     with lifecycle.logging_into(out / "run.log", comm):
         parts, outcome = _Parts(), lifecycle.Outcome()
         try:
-            with lifecycle.recorded(outcome), StopSignals() as signals:
-                loop, read_s = _build(setting, parts, signals)
+            with lifecycle.recorded(outcome, out), StopSignals() as signals:
+                loop = _build(setting, parts, signals, geometry)
                 if resume is None:
                     loop.start()
                 else:
@@ -107,25 +133,32 @@ class _Parts:
     loop: TimeLoop | None = None
 
 
-def _geometry(s: _Setting) -> tuple[Geometry, float]:
+def _geometry(scenario: Scenario, registry: Registry, comm: MPI.Comm,
+              resume: checkpoint.Found | None) -> tuple[Geometry, float]:
     """The mesh and tags: built, or read from the checkpoint resumed; and the seconds it took to read."""
-    comm, resume = s.comm, s.resume
     if resume is None:
-        log.info("scenario %s on %d rank(s)", s.scenario.source, comm.size)
-        return s.registry.geometries[s.scenario.geometry.kind].build(comm, s.scenario.geometry.parameters), 0.0
-    m = resume.manifest
-    log.info("resuming %s from %s (step %d, t = %.17g s) on %d rank(s)%s", s.scenario.source,
-             resume.path, m["step"], m["time"], comm.size, "".join(f"; skipped {x}" for x in resume.skipped))
+        return registry.geometries[scenario.geometry.kind].build(comm, scenario.geometry.parameters), 0.0
     read0 = _time.perf_counter()
     geometry = checkpoint.read_geometry(resume, comm)
     return geometry, _time.perf_counter() - read0
 
 
-def _build(s: _Setting, parts: _Parts, signals: StopSignals) -> tuple[TimeLoop, float]:
-    """The problem, the observers and the time loop (recorded in ``parts`` as they are built);
-    and the seconds spent reading the checkpoint's mesh."""
+def _log_start(s: _Setting) -> None:
+    """The first lines of run.log: what runs on how many ranks (and from which checkpoint)."""
+    if s.resume is None:
+        log.info("scenario %s on %d rank(s)", s.scenario.source, s.comm.size)
+        return
+    m = s.resume.manifest
+    log.info("resuming %s from %s (step %d, t = %.17g s) on %d rank(s)%s", s.scenario.source,
+             s.resume.path, m["step"], m["time"], s.comm.size,
+             "".join(f"; skipped {x}" for x in s.resume.skipped))
+
+
+def _build(s: _Setting, parts: _Parts, signals: StopSignals, geometry: Geometry) -> TimeLoop:
+    """The problem, the observers and the time loop on ``geometry`` (recorded in ``parts`` as
+    they are built)."""
     model, comm, results = s.model, s.comm, s.results
-    geometry, read_s = _geometry(s)
+    _log_start(s)
     n_cells = comm.allreduce(geometry.mesh.topology.index_map(geometry.mesh.topology.dim).size_local)
     parts.problem = problem = Problem(model, geometry, petsc_options(s.scenario))
     n_dofs = problem.W.dofmap.index_map.size_global * problem.W.dofmap.index_map_bs
@@ -143,7 +176,7 @@ def _build(s: _Setting, parts: _Parts, signals: StopSignals) -> tuple[TimeLoop, 
                  StopOnSignal(signals, comm, s.out, writer.before_stop), writer]
     scheme = BackwardEuler(problem, tm["predictor"] == "linear", tm["adaptive"])
     parts.loop = TimeLoop(problem, scheme, stepper, observers)
-    return parts.loop, read_s
+    return parts.loop
 
 
 def _manifest(s: _Setting) -> dict:
@@ -163,17 +196,6 @@ def _close(s: _Setting, parts: _Parts, outcome: lifecycle.Outcome) -> None:
         parts.problem.destroy()
 
 
-def _alive(info: dict) -> bool:
-    """Whether the run.json's process is still running on this host."""
-    if info.get("host") != socket.gethostname() or not info.get("pid"):
-        return False
-    try:
-        cmdline = Path(f"/proc/{int(info['pid'])}/cmdline").read_bytes()
-    except OSError:
-        return False
-    return b"poroframe" in cmdline and int(info["pid"]) != os.getpid()
-
-
 def resume_run(out: Path, registry: Registry, comm: MPI.Comm = MPI.COMM_WORLD, overrides=(),
                scenario_file: Path | None = None, quiet: bool = False) -> dict:
     """Continue the run of the results directory ``out`` from its newest good checkpoint, on
@@ -189,7 +211,7 @@ def resume_run(out: Path, registry: Registry, comm: MPI.Comm = MPI.COMM_WORLD, o
             previous = read_info(out)
             if (out / "sweep.json").exists():
                 error = ScenarioError(str(out), "", "a sweep directory: resume one variant's directory")
-            elif previous.get("status") == "running" and _alive(previous):
+            elif alive(previous):
                 error = ScenarioError(str(out / "run.json"), "status", f"the run is still going (pid "
                                       f"{previous['pid']}); stop it before resuming")
         except ScenarioError as e:

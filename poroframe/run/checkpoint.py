@@ -215,12 +215,18 @@ def problem_with(path: Path) -> str | None:
         return "no checkpoint.json (its write did not finish)"
     try:
         manifest = json.loads(m.read_text(encoding="utf-8"))
-        files = manifest["files"]
-    except (ValueError, KeyError, UnicodeDecodeError):
-        return "checkpoint.json is unreadable"
+    except (ValueError, UnicodeDecodeError, OSError):
+        return "checkpoint.json is unreadable (not JSON)"
+    if not isinstance(manifest, dict):
+        return f"checkpoint.json holds a {type(manifest).__name__}, not a table"
+    if "format" not in manifest:
+        return "checkpoint.json: no entry 'format'"
     if manifest.get("format") != FORMAT:
-        return f"format {manifest.get('format')!r}; this poroframe reads format {FORMAT}"
-    for rel, (size, digest) in files.items():
+        return f"checkpoint.json: format {manifest.get('format')!r}; this poroframe reads format {FORMAT}"
+    wrong = _wrong_files(manifest.get("files"))
+    if wrong:
+        return f"checkpoint.json: {wrong}"
+    for rel, (size, digest) in manifest["files"].items():
         p = path / rel
         if not p.is_file():
             return f"{rel} is missing"
@@ -228,6 +234,38 @@ def problem_with(path: Path) -> str | None:
             return f"{rel} has {p.stat().st_size} bytes, {size} were written (truncated?)"
         if _sha256(p) != digest:
             return f"{rel} does not match its checksum (corrupted)"
+    return None
+
+
+# the entries of checkpoint.json a resume reads, and their JSON types
+SHAPE = {"step": int, "time": (int, float), "problem": dict, "observers": dict, "regions": dict,
+         "fingerprint": str, "plugins": dict, "layout": list, "stepper": dict}
+
+
+def _wrong_files(files: Any) -> str | None:
+    """What is wrong with checkpoint.json's ``files`` entry ({relative path: [size, sha256]}), or None."""
+    if not isinstance(files, dict):
+        return f"entry 'files' is {files!r}, not a table of files"
+    for rel, entry in files.items():
+        if not (isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], int)
+                and isinstance(entry[1], str)) or not rel or Path(rel).is_absolute() or ".." in Path(rel).parts:
+            return f"files entry {rel!r} is not a relative path with [size, sha256]"
+    return None
+
+
+def _wrong_shape(manifest: Mapping[str, Any]) -> str | None:
+    """What is wrong with the entries a resume reads from a (checksum-good) checkpoint.json, or None."""
+    for key, kind in SHAPE.items():
+        if key not in manifest:
+            return f"no entry {key!r}"
+        if isinstance(manifest[key], bool) or not isinstance(manifest[key], kind):
+            return f"entry {key!r} is {manifest[key]!r}, of the wrong type"
+    stats = manifest["observers"].get("statistics")
+    if not (isinstance(stats, dict) and isinstance(stats.get("statistics"), dict)):
+        return "observers.statistics is missing or not a table"
+    for name, entry in manifest["regions"].items():
+        if not (isinstance(entry, list) and len(entry) == 2 and all(isinstance(v, int) for v in entry)):
+            return f"regions entry {name!r} is not [dim, tag]"
     return None
 
 
@@ -240,8 +278,11 @@ def find(out: Path, comm: MPI.Comm) -> Found | None:
             why = problem_with(path)
             if why is None:
                 manifest = json.loads((path / MANIFEST).read_text(encoding="utf-8"))
-                found = Found(path, manifest, tuple(skipped))
-                break
+                wrong = _wrong_shape(manifest)
+                if wrong is None:
+                    found = Found(path, manifest, tuple(skipped))
+                    break
+                why = f"checkpoint.json: {wrong}"
             skipped.append(f"{path.name}: {why}")
         if found is None and skipped:
             found = tuple(skipped)

@@ -4,6 +4,7 @@ logging into run.log, recording how the run ended, and the plots at the end."""
 from __future__ import annotations
 
 import logging
+import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,10 +21,56 @@ from poroframe.run.output import ResultsDirectory, plot_probes
 log = logging.getLogger("poroframe")
 
 
+# a run beyond these is most likely a unit slip (Δt in ms for s, ...): warned of, not refused
+MANY_STEPS = 100_000
+MANY_BYTES = 20e9
+
+
+def step_count(scenario: Scenario) -> int:
+    """The number of time steps a fixed Δt takes (for an adaptive one, its first Δt's)."""
+    tm = scenario.time
+    return int(-(-(tm["end"] - tm["start"]) // tm["dt"]))
+
+
+def warn_of_step_count(scenario: Scenario, comm: MPI.Comm) -> None:
+    """Warn (stderr, rank 0) of a step count no scene of this size needs."""
+    steps = step_count(scenario)
+    if steps > MANY_STEPS and comm.rank == 0:
+        tm = scenario.time
+        print(f"poroframe: warning: [time] dt = {tm['dt']:g} s over {tm['end'] - tm['start']:g} s is about "
+              f"{steps:.3g} steps{' (at the first Δt; adaptive)' if tm['adaptive'] else ''}; "
+              "check the units of time.dt and time.end", file=sys.stderr, flush=True)
+
+
+def field_bytes(scenario: Scenario, model, nodes: int) -> float:
+    """An estimate of the field output [bytes]: writes × output components × mesh nodes × 8."""
+    every = scenario.output["every"]
+    writes = 1 + (step_count(scenario) // every if every else 0) + len(scenario.snapshots)
+    fields = {f.name: f for f in model.fields}
+    names = scenario.output_fields if scenario.output_fields is not None else tuple(fields)
+    components = sum(model.gdim if fields.get(n) is not None and fields[n].shape == "vector" else 1
+                     for n in names)
+    return 8.0 * writes * components * nodes
+
+
+def warn_if_absurd(scenario: Scenario, model, geometry, comm: MPI.Comm, resumed: bool = False) -> None:
+    """Before a run starts: warn (stderr, rank 0) of a step count or a field output no scene
+    needs (the estimate printed); a warning, never a refusal."""
+    warn_of_step_count(scenario, comm)
+    nodes = comm.allreduce(geometry.mesh.geometry.index_map().size_local)
+    size = field_bytes(scenario, model, nodes)
+    if size > MANY_BYTES and comm.rank == 0 and not resumed:
+        print(f"poroframe: warning: the field output is about {size / 1e9:.3g} GB ({nodes} nodes, "
+              f"[output] every = {scenario.output['every']} of about {step_count(scenario):.3g} steps); "
+              "raise output.every or narrow output.fields", file=sys.stderr, flush=True)
+
+
 def open_results(scenario: Scenario, registry: Registry, out: Path, comm: MPI.Comm,
-                 resume: checkpoint.Found | None = None, previous: dict | None = None) -> ResultsDirectory:
-    """The results directory ``out``, new; or with ``resume`` (a checkpoint of ``out``, whose
-    run.json is ``previous``) continued in a new segment."""
+                 resume: checkpoint.Found | None = None, previous: dict | None = None,
+                 overwrite: bool = False) -> ResultsDirectory:
+    """The results directory ``out``, new (an existing one replaced only with ``overwrite``);
+    or with ``resume`` (a checkpoint of ``out``, whose run.json is ``previous``) continued in a
+    new segment."""
     info = {"scenario": scenario.metadata["name"], "source": scenario.source,
             "versions": versions(), "plugins": dict(registry.plugins)}
     segment = None
@@ -32,7 +79,8 @@ def open_results(scenario: Scenario, registry: Registry, out: Path, comm: MPI.Co
         segment = {"from_step": m["step"], "from_time": m["time"], "checkpoint": resume.path.name,
                    "skipped_checkpoints": list(resume.skipped), "overrides": list(scenario.overridden),
                    "fields_suffix": f".part{len(previous.get('segments', [])) + 1}"}
-    return ResultsDirectory(out, comm, info, dumps(scenario.raw), resume=segment, previous=previous)
+    return ResultsDirectory(out, comm, info, dumps(scenario.raw), resume=segment, previous=previous,
+                            overwrite=overwrite)
 
 
 def fields_suffix(results: ResultsDirectory) -> str:
@@ -66,9 +114,10 @@ class Outcome:
 
 
 @contextmanager
-def recorded(outcome: Outcome):
+def recorded(outcome: Outcome, out: Path | None = None):
     """Record in ``outcome`` how the ``with`` block ended, log it and re-raise: a crash never
-    reads as complete."""
+    reads as complete. A stop of a run without a checkpoint in ``out`` says so instead of
+    advising ``--resume``."""
     try:
         yield outcome
         outcome.status = "completed"
@@ -78,6 +127,12 @@ def recorded(outcome: Outcome):
         raise
     except RunStopped as e:
         outcome.status, outcome.message = "interrupted", str(e)
+        if out is not None and "--resume" in outcome.message and \
+                not any((Path(out) / checkpoint.DIRECTORY).glob("step-*")):
+            outcome.message = (outcome.message.split("; continue with", 1)[0] + "; no checkpoint was "
+                               "written (no [checkpoint] schedule): run it again from the start")
+            log.warning(outcome.message)
+            raise RunStopped(outcome.message) from None
         log.warning(outcome.message)
         raise
     except KeyboardInterrupt:

@@ -39,36 +39,120 @@ def atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def check_out_dir(path: Path, comm: MPI.Comm = MPI.COMM_WORLD) -> None:
-    """Refuse a non-empty directory that is not a poroframe results directory (exit 2).
+# what a run writes at the top of its results directory (and a sweep at the top of its own)
+RUN_ENTRIES = frozenset({"scenario.toml", RUN_JSON, "run.log", "probes.csv", "probes.png", "steps.csv",
+                         "fields", "slices", "checkpoints"})
+SWEEP_ENTRIES = frozenset({RUN_JSON, "sweep.json", "sweep.png"})
+
+
+def check_out_dir(path: Path, comm: MPI.Comm = MPI.COMM_WORLD, overwrite: bool = False) -> bool:
+    """Whether the results directory ``path`` must be cleared before it is written (an existing
+    results directory, with ``overwrite``); refuse (exit 2) anything poroframe may not replace:
+    a file, a folder that is not a results directory, a results directory holding files that are
+    not poroframe's or a live run, and, without ``overwrite``, any existing results directory.
 
     Collective: rank 0 looks, every rank gets the same answer (a rank that looked itself could
     see another rank's half-made directory and leave the others waiting).
     """
-    bad = None
+    answer = None
     if comm.rank == 0:
-        path = Path(path)
-        bad = path.exists() and (not path.is_dir() or (any(path.iterdir()) and not (path / RUN_JSON).exists()))
-    if comm.bcast(bad, root=0):
+        try:
+            answer = _out_dir_verdict(Path(path), overwrite)
+        except ScenarioError as e:
+            answer = e
+    answer = comm.bcast(answer, root=0)
+    if isinstance(answer, ScenarioError):
+        raise answer
+    return answer
+
+
+def _out_dir_verdict(path: Path, overwrite: bool) -> bool:
+    if str(path) in ("", "."):
+        raise ScenarioError("--out", "", f"{str(path)!r} is not a results directory: give a folder name")
+    if not path.exists():
+        return False
+    if not path.is_dir():
+        raise ScenarioError(str(path), "", "exists and is a file, not a results directory; choose another --out")
+    if not any(path.iterdir()):
+        return False
+    status = _results_status(path)
+    if not overwrite:
+        hint = " or continue it with poroframe run --resume DIR" if status in ("failed", "interrupted", "running") \
+            and any((path / "checkpoints").glob("step-*")) else ""
+        raise ScenarioError(str(path), "", f"holds a {status} poroframe run; replace it with "
+                                           f"--overwrite{hint}, or choose another --out")
+    return True
+
+
+def _results_status(path: Path) -> str:
+    """The status of the results (or sweep) directory ``path``; refuses one that is not
+    poroframe's, holds other files, or holds a live run."""
+    info = _info_or_none(path)
+    if info is None:
         raise ScenarioError(str(path), "", "the results directory exists and is not a poroframe "
                                            "results directory (no run.json); choose another --out")
+    sweep = (path / "sweep.json").is_file()
+    allowed = SWEEP_ENTRIES if sweep else RUN_ENTRIES
+    foreign = sorted(p.name for p in path.iterdir() if p.name not in allowed and not _scratch(p.name)
+                     and not (sweep and p.is_dir() and _info_or_none(p) is not None))
+    if foreign:
+        raise ScenarioError(str(path), "", f"holds files that are not poroframe's ({', '.join(foreign[:3])}"
+                                           f"{', ...' if len(foreign) > 3 else ''}); poroframe never deletes "
+                                           "them: move them away or choose another --out")
+    live = [d for d in [path] + ([p for p in path.iterdir() if p.is_dir()] if sweep else [])
+            if alive(_info_or_none(d) or {})]
+    if live:
+        info = _info_or_none(live[0])
+        raise ScenarioError(str(live[0] / RUN_JSON), "status", f"a live run (pid {info.get('pid')} on "
+                                                                f"{info.get('host')}) writes there; stop it first")
+    if sweep:
+        for d in (p for p in path.iterdir() if p.is_dir()):
+            _results_status(d)
+    return str(info.get("status", "unknown"))
+
+
+def _scratch(name: str) -> bool:
+    """A temporary file of poroframe's own writes (``.NAME.tmpPID``, ``.NAME.restore``)."""
+    return name.startswith(".") and (".tmp" in name or name.endswith(".restore"))
+
+
+def _info_or_none(path: Path) -> dict | None:
+    try:
+        info = json.loads((path / RUN_JSON).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return info if isinstance(info, dict) else None
+
+
+def alive(info: Mapping[str, Any]) -> bool:
+    """Whether the process of the run.json ``info`` (status ``running``) is still running on this host."""
+    if info.get("status") != "running" or info.get("host") != socket.gethostname() or not info.get("pid"):
+        return False
+    try:
+        pid = int(info["pid"])
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+    except (OSError, ValueError, TypeError):
+        return False
+    return b"poroframe" in cmdline and pid != os.getpid()
 
 
 class ResultsDirectory:
     """Files of one run; every write happens on rank 0 only."""
 
     def __init__(self, path: Path, comm: MPI.Comm, info: Mapping[str, Any], scenario_text: str,
-                 resume: Mapping[str, Any] | None = None, previous: Mapping[str, Any] | None = None):
-        """A new results directory (an existing one is replaced), or with ``resume`` (the new
-        segment's description) and ``previous`` (its run.json) the existing one, continued."""
+                 resume: Mapping[str, Any] | None = None, previous: Mapping[str, Any] | None = None,
+                 overwrite: bool = False):
+        """A new results directory (an existing one is replaced only with ``overwrite``, see
+        :func:`check_out_dir`), or with ``resume`` (the new segment's description) and
+        ``previous`` (its run.json) the existing one, continued."""
         self.path, self.comm = Path(path), comm
         self.root = comm.rank == 0
         self._csv = self._writer = None
         self._logs: dict[str, tuple] = {}
         segment = dict(started=_now(), host=socket.gethostname(), pid=os.getpid(), ranks=comm.size)
-        error = None
+        error, clear = None, False
         if resume is None:
-            check_out_dir(self.path, comm)
+            clear = check_out_dir(self.path, comm, overwrite)
             self.info = dict(info, status="running", started=segment["started"], pid=os.getpid(),
                              host=segment["host"], ranks=comm.size, segments=[dict(segment, from_step=0)])
         else:
@@ -80,7 +164,7 @@ class ResultsDirectory:
         if self.root:
             try:
                 if resume is None:
-                    if self.path.exists():
+                    if clear:
                         shutil.rmtree(self.path)
                     (self.path / "fields").mkdir(parents=True)
                     (self.path / "scenario.toml").write_text(scenario_text, encoding="utf-8")
@@ -152,10 +236,14 @@ class ResultsDirectory:
 def read_info(path: Path) -> dict:
     """run.json of the results directory ``path`` (ScenarioError if there is none)."""
     try:
-        return json.loads((Path(path) / RUN_JSON).read_text(encoding="utf-8"))
+        info = json.loads((Path(path) / RUN_JSON).read_text(encoding="utf-8"))
     except (OSError, ValueError) as e:
         raise ScenarioError(str(Path(path) / RUN_JSON), "", f"not a readable poroframe results "
                             f"directory: {e}") from None
+    if not isinstance(info, dict):
+        raise ScenarioError(str(Path(path) / RUN_JSON), "", "not a poroframe results directory: run.json "
+                            f"holds a {type(info).__name__}, not a table")
+    return info
 
 
 def read_csv(csv_path: Path):

@@ -12,12 +12,31 @@ from mpi4py import MPI
 
 from poroframe import fem
 from poroframe.core.model import DOMAIN, Model
-from poroframe.errors import PoroframeError
+from poroframe.errors import PoroframeError, ScenarioError
 from poroframe.fem.problem import Problem
 from poroframe.run.loop import Observer, Start, StepInfo
 from poroframe.run.output import ResultsDirectory
 
 CURVE = "curve."          # a quantity ``curve.NAME``: the value of a scenario curve
+
+
+def check_regions(geometry, probes, blame: Callable[[str], str], comm: MPI.Comm) -> None:
+    """Refuse (exit 2) a probe whose region the mesh ``geometry`` lacks or holds no cell or
+    facet of (collective; before the results directory exists)."""
+    tdim = geometry.mesh.topology.dim
+    for spec in probes:
+        if spec.region == DOMAIN:
+            continue
+        where = f"probes.{spec.name}.region"
+        region = geometry.regions.get(spec.region)
+        if region is None:
+            raise ScenarioError(blame(where), where, f"the mesh has no region {spec.region!r}; its regions: "
+                                f"{', '.join([DOMAIN] + sorted(geometry.regions))}")
+        tags = geometry.cell_tags if region.dim == tdim else geometry.facet_tags
+        count = 0 if tags is None else len(tags.find(region.tag))
+        if comm.allreduce(count) == 0:
+            raise ScenarioError(blame(where), where, f"region {spec.region!r} (tag {region.tag}) of the mesh is "
+                                "empty: the probe would reduce over nothing; choose a region with cells or facets")
 
 
 # ----------------------------------------------------------------------------- compiled probes
@@ -177,6 +196,7 @@ class Relative:
 
     def __init__(self, specs):
         self._t_ref = [s.relative_to_time for s in specs]
+        self._names = [s.name for s in specs]
         self._ref: list[float | None] = [None] * len(specs)
 
     def __call__(self, t: float, values: list[float]) -> list[float | None]:
@@ -188,8 +208,8 @@ class Relative:
                 continue
             if self._ref[i] is None and t >= t_ref - 1e-9:
                 if v == 0:
-                    raise PoroframeError(f"probe {i}: value 0 at the reference time {t:g} s; cannot "
-                                         "report it relative to that")
+                    raise PoroframeError(f"[probes.{self._names[i]}]: value 0 at the reference time {t:g} s; "
+                                         "cannot report it relative to that")
                 self._ref[i] = v
             out.append(None if self._ref[i] is None else 100.0 * (v / self._ref[i]))
         return out

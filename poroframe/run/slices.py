@@ -3,16 +3,36 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable, Mapping
 
 import numpy as np
 import ufl
+from mpi4py import MPI
 
 from poroframe import fem
 from poroframe.core.model import Model
-from poroframe.errors import PoroframeError
+from poroframe.errors import PoroframeError, ScenarioError
 from poroframe.fem.problem import Problem
 from poroframe.run.fields import Snapshots
 from poroframe.run.loop import Observer, Start, StepInfo
+
+
+def check_planes(geometry, slices: Mapping[str, Mapping], blame: Callable[[str], str], comm: MPI.Comm) -> None:
+    """Refuse (exit 2) a slice plane that misses the mesh ``geometry``'s bounding box [m]
+    (collective; before the results directory exists)."""
+    if not slices:
+        return
+    x = geometry.mesh.geometry.x
+    for name, spec in slices.items():
+        axis = Slices.AXES.index(spec["normal"])
+        local = (float(x[:, axis].min()), float(x[:, axis].max())) if len(x) else (np.inf, -np.inf)
+        lo, hi = comm.allreduce(local[0], op=MPI.MIN), comm.allreduce(local[1], op=MPI.MAX)
+        slack = 1e-9 * max(hi - lo, abs(hi), abs(lo), 1e-300)
+        if not lo - slack <= spec["position"] <= hi + slack:
+            where = f"output.slices.{name}.position"
+            raise ScenarioError(blame(where), where, f"the plane {spec['normal']} = {spec['position']:g} m misses "
+                                f"the mesh; allowed: a position in [{lo:g}, {hi:g}] m (the mesh's extent "
+                                f"along {spec['normal']})")
 
 
 class Slices(Observer):

@@ -1,5 +1,5 @@
 """The summary figure of a run: chosen probes in panels over one time axis, every axis with its
-unit, and behind a probe the band of a registered target (e.g. the volunteers' LDF corridor)."""
+unit, and behind a probe the band of a registered target (e.g. a plugin's corridor of measurements)."""
 
 from __future__ import annotations
 

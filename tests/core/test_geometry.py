@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from poroframe.core.geometry import msh_physical_names
+from poroframe.core.msh import msh_physical_names
 from poroframe.core.plugin import load_registry
 from tests.helpers import ROOT, SCENARIOS, read_probes, run_cli
 from tests.verification import terzaghi

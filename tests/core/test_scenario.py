@@ -71,6 +71,29 @@ CASES = [
     ("sweep-bad-value", BASE + '\n[sweep]\n"phases.solid.nu" = [0.2, 0.5]\n', [],
      ["[sweep] variant solid.nu=0.5", "[phases.solid.nu]", "out of range"]),
     ("two-dirichlet-values", edit(BASE, "u_y = 0.0", "u_y = 0.0\nu = 0.0"), [], ["two Dirichlet values"]),
+    # numbers anywhere must be finite (issue 19)
+    ("nan-boundary-value", edit(BASE, "u_y = 0.0", "u_y = nan"), [], ["[boundary.bottom.u_y]", "not finite"]),
+    ("inf-boundary-set", None, ["boundary.top.p_l=-inf"], ["--set boundary.top.p_l", "not finite"]),
+    ("inf-scale", edit(BASE, 'pressure = "load"', 'pressure = { curve = "load", scale = inf }'), [],
+     ["[boundary.top.pressure.scale]", "not finite"]),
+    ("nan-curve-value", edit(BASE, "[10.0, 0.0]", "[10.0, nan]"), [], ["[curves.load.points]", "not finite"]),
+    ("inf-curve-time", edit(BASE, "[10.0, 0.0]", "[inf, 0.0]"), [], ["[curves.load.points]", "not finite"]),
+    ("nan-probe-option", None, ["probes.p_bottom.relative_to_time=nan"],
+     ["[probes.p_bottom.relative_to_time]", "not finite"]),
+    ("inf-petsc-value", None, ["solver.petsc.ksp_rtol=inf"], ["[solver.petsc.ksp_rtol]", "not finite"]),
+    ("inf-snapshot", None, ["output.snapshots=[inf]"], ["[output.snapshots]"]),
+    # raw PETSc options (issue 19)
+    ("unknown-petsc-option", None, ["solver.petsc.ksp_typo_rtol=1e-3"],
+     ["[solver.petsc.ksp_typo_rtol]", "not an option"]),
+    ("unknown-ksp-type", None, ['solver.petsc.ksp_type="no_such_krylov"'],
+     ["[solver.petsc.ksp_type]", "unknown type name", "gmres"]),
+    ("unknown-pc-type", None, ['solver.petsc.pc_type="nope"'],
+     ["[solver.petsc.pc_type]", "unknown type name", "jacobi"]),
+    ("text-for-a-number", None, ['solver.preset="lagged"', 'solver.petsc.ksp_rtol="abc"'],
+     ["[solver.petsc.ksp_rtol]", "'abc' refused"]),
+    # the default results directory results/NAME stays inside results/ (issue 19)
+    ("name-escapes-results", None, ['metadata.name="../../escaped"'], ["[metadata.name]", "plain folder name"]),
+    ("name-dot-dot", edit(BASE, 'name = "terzaghi_column"', 'name = ".."'), [], ["[metadata.name]"]),
 ]
 
 

@@ -7,8 +7,8 @@ import pytest
 from poroframe.run import Accumulate, Relative
 
 
-def spec(accumulate=False, relative_to_time=-1.0):
-    return SimpleNamespace(accumulate=accumulate, relative_to_time=relative_to_time)
+def spec(accumulate=False, relative_to_time=-1.0, name="p"):
+    return SimpleNamespace(accumulate=accumulate, relative_to_time=relative_to_time, name=name)
 
 
 def test_accumulated_probes_are_time_integrals_and_resume():
@@ -26,5 +26,5 @@ def test_relative_probes_are_blank_before_their_reference_time():
     assert rel(1.0, [3.0]) == [None]
     assert rel(5.0, [4.0]) == [100.0]
     assert rel(6.0, [2.0]) == [pytest.approx(50.0)]
-    with pytest.raises(Exception, match="value 0"):
+    with pytest.raises(Exception, match=r"\[probes.p\]: value 0"):
         Relative([spec(relative_to_time=0.0)])(0.0, [0.0])
