@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -551,6 +552,15 @@ def load(path: str | Path, registry: Registry, overrides: Sequence[str] = ()) ->
     return parse(raw, str(path), registry, overridden)
 
 
+_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
+def _basic_string(text: str) -> str:
+    """A TOML basic string: quote, backslash and every control character escaped."""
+    return '"' + "".join(_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c)
+                         for c in text) + '"'
+
+
 def dumps(raw: Mapping[str, Any]) -> str:
     """TOML text of ``raw`` (tables of scalars, lists, and nested tables)."""
     lines: list[str] = []
@@ -561,7 +571,7 @@ def dumps(raw: Mapping[str, Any]) -> str:
         if isinstance(v, (int, float)):
             return repr(v)
         if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+            return _basic_string(v)
         if isinstance(v, list):
             return "[" + ", ".join(scalar(x) for x in v) + "]"
         if isinstance(v, dict):
@@ -588,4 +598,4 @@ def _inline(d: Mapping) -> bool:
 
 
 def _key(k: str) -> str:
-    return k if k.replace("_", "").replace("-", "").isalnum() else '"' + k + '"'
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _basic_string(k)
