@@ -13,6 +13,7 @@ from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
 from poroframe.errors import PluginError, ScenarioError
+from poroframe.core.figures import SummarySpec, summary_spec
 from poroframe.core.load import INTERPOLATIONS, Curve, Value
 from poroframe.core.parameter import REQUIRED, Parameter, did_you_mean, unknown_key, validate_table
 from poroframe.core.plugin import Registry
@@ -89,7 +90,7 @@ OUTPUT = (
     Parameter("every", "steps", 1, "write fields every N steps (0: only the last)", int, 0, None),
     Parameter("plot", "-", True, "write a PNG of the probes at the end", bool),
 )
-OUTPUT_EXTRA = ("fields", "snapshots", "slices")
+OUTPUT_EXTRA = ("fields", "snapshots", "slices", "summary")
 SLICE = (
     Parameter("quantity", "-", REQUIRED, "scalar field or phase output drawn on the plane", str),
     Parameter("normal", "-", "z", "axis normal to the plane", str, choices=("x", "y", "z")),
@@ -192,6 +193,7 @@ class Scenario:
     checkpoint: Mapping[str, Any] = MappingProxyType({p.name: p.default for p in CHECKPOINT})
 
     overridden: tuple[str, ...] = ()
+    summary: SummarySpec | None = None
 
     def blame(self, dotted: str) -> str:
         """The source of key ``dotted``: the file, or the ``--set`` option that overrode it."""
@@ -479,9 +481,10 @@ class _Output:
     fields: tuple[str, ...] | None
     snapshots: tuple[float, ...]
     slices: Mapping[str, Mapping[str, Any]]
+    summary: SummarySpec | None = None
 
 
-def _output(raw: Mapping, time: Mapping[str, Any], blame: _Blame) -> _Output:
+def _output(raw: Mapping, time: Mapping[str, Any], blame: _Blame, probes=(), registry=None) -> _Output:
     """``[output]``: its table, field list, snapshot times (up to the end) and slices."""
     output = validate_table(OUTPUT, _table(raw, "output", blame), blame("output"), "output",
                             extra=OUTPUT_EXTRA)
@@ -505,8 +508,9 @@ def _output(raw: Mapping, time: Mapping[str, Any], blame: _Blame) -> _Output:
     if slices and not output.get("snapshots"):
         raise ScenarioError(blame("output.slices"), "output.slices", "slices are drawn at the snapshot "
                             "times: set output.snapshots")
+    summary = summary_spec(output.get("summary"), [p.name for p in probes], registry, blame("output.summary"))
     return _Output(output, tuple(fields) if fields is not None else None,
-                   tuple(sorted(float(v) for v in snapshots)), MappingProxyType(slices))
+                   tuple(sorted(float(v) for v in snapshots)), MappingProxyType(slices), summary)
 
 
 def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] = ()) -> Scenario:
@@ -536,13 +540,13 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     time = _time(raw, blame)
     solver, petsc = _solver(raw, blame)
     probes = _probes(raw, blame)
-    output = _output(raw, time, blame)
+    output = _output(raw, time, blame, probes, registry)
     checkpoint = validate_table(CHECKPOINT, _table(raw, "checkpoint", blame), blame("checkpoint"),
                                 "checkpoint")
     return Scenario(source, MappingProxyType(raw), metadata, geometry, discretisation, phases,
                     boundary, MappingProxyType(curves), time, solver, petsc, probes, output.fields,
                     output.table, output.snapshots, output.slices, MappingProxyType(checkpoint),
-                    tuple(overridden))
+                    tuple(overridden), output.summary)
 
 
 def load(path: str | Path, registry: Registry, overrides: Sequence[str] = ()) -> Scenario:

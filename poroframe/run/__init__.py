@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import time as _time
 from dataclasses import dataclass
+from typing import Any
 from pathlib import Path
 
 from mpi4py import MPI
@@ -17,7 +18,7 @@ from poroframe.core.scenario import Scenario
 from poroframe.errors import ScenarioError
 from poroframe.fem import options, solvers
 from poroframe.fem.problem import Problem
-from poroframe.run import checkpoint, lifecycle
+from poroframe.run import checkpoint, lifecycle, summary
 from poroframe.run.checkpointing import CheckpointWriter
 from poroframe.run.fields import FieldOutput
 from poroframe.run.loop import TimeLoop
@@ -48,9 +49,11 @@ def check_petsc(scenario: Scenario) -> None:
 
 def check(scenario: Scenario, registry: Registry) -> Model:
     """Everything about a run that can be checked without its mesh (exit 2 on bad input):
-    the model, the raw PETSc options; warns (stderr) of an absurd step count."""
+    the model, the raw PETSc options, the summary figure's reference data; warns (stderr) of an
+    absurd step count."""
     model = prepare(scenario, registry)
     check_petsc(scenario)
+    summary.prepared_reference(scenario, registry)
     lifecycle.warn_of_step_count(scenario, MPI.COMM_WORLD)
     return model
 
@@ -80,6 +83,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
     wall0 = _time.perf_counter()
     model = prepare(scenario, registry)
     check_petsc(scenario)
+    reference = summary.prepared_reference(scenario, registry, resumed=resume is not None)
     out = Path(out) if out is not None else default_out(scenario)
     if resume is not None:
         checkpoint.check_compatible(resume, scenario, registry, model)
@@ -92,7 +96,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
     results = lifecycle.open_results(scenario, registry, out, comm, resume, previous, overwrite)
     previous_stats = resume.manifest["observers"]["statistics"]["statistics"] if resume is not None else None
     setting = _Setting(scenario, registry, model, out, comm, quiet, resume, results,
-                       Statistics(results, comm, wall0, previous_stats))
+                       Statistics(results, comm, wall0, previous_stats), reference)
     with lifecycle.logging_into(out / "run.log", comm):
         parts, outcome = _Parts(), lifecycle.Outcome()
         try:
@@ -121,6 +125,7 @@ class _Setting:
     resume: checkpoint.Found | None
     results: ResultsDirectory
     statistics: Statistics
+    reference: Any = None      # the summary figure's reference band, prepared (run.summary)
 
 
 @dataclass
@@ -191,7 +196,9 @@ def _close(s: _Setting, parts: _Parts, outcome: lifecycle.Outcome) -> None:
     if parts.fields is not None:
         parts.fields.close()
     s.statistics.finish(outcome.status, outcome.message, looped=parts.loop is not None)
-    lifecycle.plot(s.scenario, s.out, s.comm, parts.slices)
+    lifecycle.plot(s.scenario, s.out, s.comm, parts.slices,
+                   lambda: summary.draw_for_run(s.scenario, s.model, s.registry, s.reference, s.out),
+                   {p.name: summary.probe_unit(s.model, p) for p in s.scenario.probes})
     if parts.problem is not None:
         parts.problem.destroy()
 

@@ -144,14 +144,16 @@ def recorded(outcome: Outcome, out: Path | None = None):
         raise
 
 
-def plot(scenario: Scenario, out: Path, comm: MPI.Comm, slices=None) -> None:
-    """probes.png and the slices' PNGs (rank 0, if ``[output] plot``); a failure is logged only,
-    as it must not hide the run's own status."""
+def plot(scenario: Scenario, out: Path, comm: MPI.Comm, slices=None, summary=None, units=None) -> None:
+    """probes.png, the slices' PNGs and the summary figure (``summary()``) (rank 0, if
+    ``[output] plot``); a failure is logged only, as it must not hide the run's own status."""
     if comm.rank != 0 or not scenario.output["plot"] or not (out / "probes.csv").exists():
         return
     try:
-        plot_probes(out / "probes.csv", out / "probes.png", scenario.metadata["name"])
+        plot_probes(out / "probes.csv", out / "probes.png", scenario.metadata["name"], units)
         if slices is not None:
             slices.plot(scenario.metadata["name"])
+        if summary is not None:
+            summary()
     except Exception as e:
         log.warning("plot failed: %s", e)

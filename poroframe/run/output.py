@@ -255,9 +255,15 @@ def read_csv(csv_path: Path):
     return header, np.atleast_2d(np.genfromtxt(csv_path, delimiter=",", skip_header=1))
 
 
-def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, title: str) -> None:
+def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, title: str,
+                units: Mapping[str, str] | None = None) -> None:
     """One panel per probe against time [s]; one line per entry of ``series`` (label ->
-    (header, data) as read by :func:`read_csv`)."""
+    (header, data) as read by :func:`read_csv`); each y axis in the probe's unit (``units``),
+    with a readable SI prefix."""
+    import numpy as np
+
+    from poroframe.run.summary import readable
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -274,9 +280,13 @@ def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, tit
     fig, axes = plt.subplots(rows, cols, figsize=(4.4 * cols, 3.1 * rows), squeeze=False)
     for i, name in enumerate(header[1:]):
         ax = axes[i // cols][i % cols]
+        factor, unit = readable((units or {}).get(name, ""),
+                                np.concatenate([data[:, i + 1] for _, data in series.values()]))
         for label, (_, data) in series.items():
-            ax.plot(data[:, 0], data[:, i + 1], lw=1.4, label=label or None)
+            ax.plot(data[:, 0], data[:, i + 1] * factor, lw=1.4, label=label or None)
         ax.set_title(name, fontsize=10)
+        if unit:
+            ax.set_ylabel(f"[{unit}]")
         ax.set_xlabel("time [s]")
         ax.grid(alpha=0.3)
     if len(series) > 1:
@@ -284,14 +294,14 @@ def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, tit
     for j in range(n, rows * cols):
         axes[j // cols][j % cols].axis("off")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
 
 
-def plot_probes(csv_path: Path, png_path: Path, title: str) -> None:
-    """The probes of one run."""
-    plot_series({"": read_csv(csv_path)}, png_path, title)
+def plot_probes(csv_path: Path, png_path: Path, title: str, units: Mapping[str, str] | None = None) -> None:
+    """The probes of one run, each in its unit."""
+    plot_series({"": read_csv(csv_path)}, png_path, title, units)
 
 
 def _now() -> str:

@@ -44,7 +44,10 @@ class Slices(Observer):
     name = "slices"
 
     def __init__(self, problem: Problem, model: Model, directory: Path):
+        from poroframe.run.summary import quantity_unit
+
         self._problem, self._directory = problem, directory
+        self._units = {spec["quantity"]: quantity_unit(model, spec["quantity"]) for spec in model.scenario.slices.values()}
         self._items = []
         for name, spec in model.scenario.slices.items():
             expr = problem.quantity(spec["quantity"])
@@ -100,7 +103,7 @@ class Slices(Observer):
             vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
             cols = min(4, len(samples))
             rows = (len(samples) + cols - 1) // cols
-            fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
+            fig, axes = plt.subplots(rows, cols, figsize=(max(3.6 * cols, 6.4), 3.0 * rows + 0.4), squeeze=False)
             for k, s in enumerate(samples):
                 ax = axes[k // cols][k % cols]
                 image = ax.pcolormesh(s["a"] * 1e3, s["b"] * 1e3, np.ma.masked_invalid(s["values"]),
@@ -111,7 +114,8 @@ class Slices(Observer):
                 ax.set_ylabel(f"{s['axes'][1]} [mm]", fontsize=8)
             for k in range(len(samples), rows * cols):
                 axes[k // cols][k % cols].axis("off")
-            fig.colorbar(image, ax=axes, shrink=0.8, label=spec["quantity"])
+            unit = self._units.get(spec["quantity"], "")
+            fig.colorbar(image, ax=axes, shrink=0.8, label=f"{spec['quantity']} [{unit}]" if unit else spec["quantity"])
             fig.suptitle(f"{title}: {spec['quantity']} on the plane {spec['normal']} = "
                          f"{spec['position'] * 1e3:g} mm")
             path = self._directory / f"{name}.png"

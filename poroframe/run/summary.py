@@ -126,3 +126,44 @@ def draw(csv_path: Path, png_path: Path, title: str, panels: Sequence[Sequence[s
     fig.savefig(png_path, dpi=110)
     plt.close(fig)
     return png_path
+
+
+def prepared_reference(scenario, registry, resumed: bool = False):
+    """The settings of the summary's reference band, its data read and checked now — before the
+    run writes anything (a ScenarioError names the key). ``None`` without a reference. A resumed
+    run reads its scenario from the results directory, where a relative data folder may not
+    resolve: it then draws the figure without the band (and says so in run.log)."""
+    spec = scenario.summary
+    if spec is None or spec.reference is None:
+        return None
+    kind = registry.targets[spec.reference.kind]
+    where = "output.summary.reference"
+    try:
+        return kind.prepare(spec.reference.values, Path(scenario.source).parent, scenario.blame(where), where)
+    except Exception as e:
+        if not resumed:
+            raise
+        import logging
+
+        logging.getLogger("poroframe").warning("summary figure without its reference band: %s", e)
+        return None
+
+
+def draw_for_run(scenario, model, registry, settings, out: Path) -> Path | None:
+    """``summary.png`` of a finished (or failed) run: the ``[output.summary]`` panels with the
+    probes' units, and the reference band on the run's time axis (its data time + the run's
+    stabilisation)."""
+    spec = scenario.summary
+    if spec is None or not (out / "probes.csv").exists():
+        return None
+    units = {p.name: probe_unit(model, p) for p in scenario.probes}
+    band = None
+    if spec.reference is not None and settings is not None:
+        kind = registry.targets[spec.reference.kind]
+        shift = scenario.time["stabilisation"]
+        target = kind.build(settings, 0.0, scenario.time["end"] - scenario.time["start"] - shift,
+                            scenario.blame("output.summary.reference"))
+        band = Band(spec.reference.probe, target.t + shift + scenario.time["start"], target.median,
+                    target.q25, target.q75, f"data: {target.label}, {target.recordings} recordings (median, IQR)")
+    return draw(out / "probes.csv", out / "summary.png", spec.title or scenario.metadata["name"],
+                spec.panels, units, band)

@@ -34,3 +34,28 @@ def test_the_figure_is_drawn_with_its_band(tmp_path):
     png = draw(tmp_path / "probes.csv", tmp_path / "summary.png", "test", [["a"], ["b"]],
                {"a": "Pa", "b": "m^3"}, band)
     assert png.stat().st_size > 10_000
+
+
+def test_a_run_writes_its_summary_with_the_reference_band(tmp_path):
+    from tests.helpers import SCENARIOS as S
+
+    overrides = {"time.end": 30.0, "output.fields": [],
+                 "output.summary": {"panels": [["p_bottom"], ["u_top"]],
+                                    "reference": {"kind": "ldf", "probe": "p_bottom", "data": "../data/ldf"}}}
+    result = pf.run(S / "terzaghi_column.toml", tmp_path / "r", overrides)
+    assert (result.directory / "summary.png").stat().st_size > 10_000
+    assert (result.directory / "probes.png").is_file()
+
+
+def test_a_missing_reference_folder_is_refused_before_anything_is_written(tmp_path):
+    import pytest
+
+    from poroframe.errors import ScenarioError
+    from tests.helpers import SCENARIOS as S
+
+    overrides = {"time.end": 2.0, "output.summary": {"panels": ["p_bottom"],
+                                                     "reference": {"kind": "ldf", "probe": "p_bottom",
+                                                                   "data": "no/such/folder"}}}
+    with pytest.raises(ScenarioError, match="output.summary.reference.data"):
+        pf.run(S / "terzaghi_column.toml", tmp_path / "r", overrides)
+    assert not (tmp_path / "r").exists()
