@@ -160,6 +160,10 @@ def cmd_sensitivity(args) -> int:
                                   analyse_only=args.analyse_only)
     if args.only is not None:
         print(f"poroframe sensitivity: sample {summary['sample']}: {summary['status']}")
+        return EXIT_STOPPED if summary["status"] == "interrupted" else EXIT_OK
+    if "submitted" in summary:                      # [scheduler] wait = false
+        print(f"poroframe sensitivity: {summary['runs']} runs: Slurm array job {summary['submitted']}, "
+              f"analysis job {summary['analysis_job']} after it")
         return EXIT_OK
     print(f"poroframe sensitivity: {summary['method']}, {summary['runs']} runs "
           f"({len(summary['failed_or_missing'])} failed or missing, excluded), {summary['wall_s']:.0f} s")

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import Sequence
 
 from poroframe.core import scenario as sc
 from poroframe.errors import PoroframeError
+
+STOP_SIGNALS = (signal.SIGUSR1, signal.SIGTERM)   # what poroframe run checkpoints and stops on
 
 
 def status_of(run_dir: Path) -> str | None:
@@ -63,7 +67,7 @@ def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process:
         try:
             run(sc.load(scenario, registry, list(sets)), registry, run_dir, quiet=True)
         except PoroframeError as e:     # bad values for this point, or a failed solve: recorded
-            _record_failure(run_dir, str(e))
+            record_failure(run_dir, str(e))
     else:
         cmd = [sys.executable, "-m", "poroframe.cli", "run", str(scenario), "--out", str(run_dir), "--quiet"]
         for s in sets:
@@ -73,13 +77,30 @@ def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process:
         log_path = run_dir.with_name(run_dir.name + ".log")
         log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(log_path, "w") as log:
-            code = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
+            code = _run_forwarding_stop_signals(cmd, log)
         if code != 0:                   # refused before it started (exit 2), or killed
-            _record_failure(run_dir, log_path.read_text()[-2000:])
+            record_failure(run_dir, log_path.read_text()[-2000:])
     return status_of(run_dir) or "failed"
 
 
-def _record_failure(run_dir: Path, message: str) -> None:
+def _run_forwarding_stop_signals(cmd: Sequence[str], log) -> int:
+    """Run ``cmd`` (output to ``log``); its exit status. Called in the main thread, SIGUSR1 and
+    SIGTERM received meanwhile (a batch system's wall-time warning) go on to it, so that the
+    run checkpoints and exits 3 instead of this process dying with the signal."""
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in STOP_SIGNALS:
+            previous[sig] = signal.signal(sig, lambda signum, frame: proc.send_signal(signum))
+    try:
+        return proc.wait()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def record_failure(run_dir: Path, message: str) -> None:
+    """Mark a run that ended without a ``run.json`` (refused, killed) as ``failed`` with ``message``."""
     if status_of(run_dir) is None:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "run.json").write_text(json.dumps({"status": "failed", "message": message}))

@@ -58,6 +58,11 @@ FINAL = frozenset({"OUT_OF_MEMORY", "REVOKED"})
 _INDEX_FIELD = re.compile(r"\{index(?::(0?[0-9]*d))?\}")
 
 
+# the keys of a [scheduler] table (SlurmOptions.from_table) and their types
+TABLE_KEYS = {"throttle": int, "ranks": int, "cpus_per_task": int, "time": str, "partition": str, "account": str,
+              "sbatch": list, "signal_s": int, "retries": int, "poll_s": (int, float), "job_name": str}
+
+
 class SlurmError(PoroframeError):
     """A Slurm command that failed or did not answer in time: the command and its error output."""
 
@@ -97,9 +102,7 @@ class SlurmOptions:
         """From a study's or calibration's ``[scheduler]`` table (``scheduler = "slurm"``; keys
         ``throttle``, ``ranks``, ``cpus_per_task``, ``time``, ``partition``, ``account``,
         ``sbatch``, ``signal_s``, ``retries``, ``poll_s``, ``job_name``); ScenarioError if wrong."""
-        kinds = {"throttle": int, "ranks": int, "cpus_per_task": int, "time": str, "partition": str,
-                 "account": str, "sbatch": list, "signal_s": int, "retries": int, "poll_s": (int, float),
-                 "job_name": str}
+        kinds = TABLE_KEYS
         values = {}
         for key, value in table.items():
             if key == "scheduler":

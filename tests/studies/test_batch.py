@@ -25,3 +25,36 @@ def test_ended_points_are_kept_and_killed_ones_run_again(tmp_path):
     (run_dir / "stale.txt").write_text("left by the killed run")
     assert run_point(SCENARIO, ["phases.solid.nu=0.7"], run_dir, in_process=True) == "failed"
     assert not (run_dir / "stale.txt").exists()
+
+
+def test_a_stop_signal_to_the_caller_reaches_the_run_which_checkpoints(tmp_path):
+    """USR1 to a process running a point as a subprocess (``poroframe sensitivity --only I``, a
+    batch system's wall-time warning) is passed on: the run checkpoints and stops
+    (``interrupted``), the caller lives on and reports it."""
+    import signal
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    run_dir, result = tmp_path / "p", {}
+    sets = ["time.dt=0.05", "time.end=80.0", "checkpoint.every_steps=100", "output.every=0", "output.plot=false"]
+    caller = threading.Thread(target=lambda: result.update(status=run_point(SCENARIO, sets, run_dir)))
+    previous = signal.getsignal(signal.SIGUSR1)
+    caller.start()
+    deadline = time.monotonic() + 60
+    while not list((run_dir / "checkpoints").glob("step-*")):
+        assert time.monotonic() < deadline and caller.is_alive(), "no checkpoint written"
+        time.sleep(0.05)
+    caller.join()                  # in a thread: no forwarding (signals are the main thread's)
+    assert result["status"] == "completed" and signal.getsignal(signal.SIGUSR1) is previous
+    script = ("import sys; from poroframe.studies.batch import run_point; "
+              f"print(run_point({str(SCENARIO)!r}, {sets!r}, {str(tmp_path / 'q')!r}))")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    while not list((tmp_path / "q" / "checkpoints").glob("step-*")):
+        assert time.monotonic() < deadline + 60 and proc.poll() is None, "no checkpoint written"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGUSR1)               # to the caller only, not to the run
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and out.strip() == "interrupted", (proc.returncode, out)
+    assert status_of(tmp_path / "q") == "interrupted"

@@ -13,6 +13,7 @@ from poroframe.studies import calibration
 from poroframe.errors import ScenarioError
 from poroframe.studies.ranges import ParameterRange
 from tests.studies.models import one_cell_scenario, write_recordings
+from tests.studies.wave_plugin import wave_plugin
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
@@ -269,27 +270,6 @@ fix_index = "INDEX"\nfix_below = 0.02
 
 
 # ----------------------------------------------------------------------------- global optimisers
-def wave_plugin():
-    """A test-only phase whose ``ldf_pct`` output is y(t) = 100 + 40 sin(2π(1 + 4a) t/100) + 30 b:
-    fitting the frequency a is the classic multimodal least-squares problem."""
-    from poroframe.core.parameter import Parameter as P
-    from poroframe.core.phase import Output
-    from tests.helpers import output_phase_plugin
-
-    params = (P("a", "-", 0.5, "frequency parameter", float, 0.0, 1.0), P("b", "-", 0.5, "offset", float, 0.0, 1.0))
-
-    def outputs(p):
-        import ufl
-
-        def ldf(s):
-            t = s.measures.time
-            return 100 + 40 * ufl.sin(2 * math.pi * (1 + 4 * p["a"]) * t / 100) + 30 * p["b"]
-
-        return (Output("wave", ldf, "%", "y(t)"),)
-
-    return output_phase_plugin("wave", "a multimodal test curve (test only)", params, outputs)
-
-
 WAVE = one_cell_scenario("wave", 5.0, 100.0, "ldf_pct")
 
 

@@ -40,7 +40,8 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
     out.mkdir(parents=True, exist_ok=True)
     _check_same(out, cal)
     t0 = _time.perf_counter()
-    ev = Evaluations(cal, out, tg, registry)
+    log = None if quiet else (lambda m: print(f"poroframe calibrate: slurm: {m}", flush=True))
+    ev = Evaluations(cal, out, tg, registry, log=log)
     before = len(ev.index)
     if not quiet:
         print(f"poroframe calibrate: {cal.table['optimiser']} of {', '.join(cal.names[i] for i in cal.free)} "

@@ -13,7 +13,7 @@ import numpy as np
 from poroframe.core import scenario as sc
 from poroframe.errors import ScenarioError
 from poroframe.run.output import atomic_write
-from poroframe.studies import overrides
+from poroframe.studies import overrides, scheduler
 from poroframe.studies.batch import message_of, run_point, status_of
 from poroframe.studies.ranges import to_values
 
@@ -60,12 +60,18 @@ def residuals_of(run_dir: Path, cal, tg, w: np.ndarray) -> np.ndarray:
 
 class Evaluations:
     """Runs of the model at points z (all parameters), cached on disk and in memory, ``jobs`` at a
-    time; thread-safe (multi-start runs its starts in threads)."""
+    time, or on Slurm every point submitted since the last array as one array, run once a result
+    is needed (an optimiser step's point and its finite-difference points, a generation);
+    thread-safe (multi-start runs its starts in threads)."""
 
-    def __init__(self, cal, out: Path, tg, registry=None):
-        self.cal, self.out, self.tg, self.registry = cal, out, tg, registry
+    def __init__(self, cal, out: Path, tg, registry=None, log=None):
+        self.cal, self.out, self.tg, self.registry, self.log = cal, out, tg, registry, log
         self.w = weights(cal, tg)
         self.lock = threading.Lock()
+        self.slurm = cal.scheduler.slurm
+        self.parallel = cal.table["jobs"] > 0 or self.slurm is not None   # submit points ahead of need
+        self.batch: list[tuple[tuple, Path, Future]] = []                 # for the next array
+        self.array_lock = threading.Lock()
         self.pool = ThreadPoolExecutor(max(cal.table["jobs"], 1))
         self.futures: dict[tuple, Future] = {}
         self.index: dict[tuple, int] = {}
@@ -95,8 +101,12 @@ class Evaluations:
                 atomic_write(self.out / "evals" / f"{i:05d}.json", json.dumps(
                     {"z": list(key), "values": dict(zip(self.cal.names, map(float, self.values(key))))}) + "\n")
             run_dir = self.out / "evals" / f"{self.index[key]:05d}"
-            if self.cal.table["jobs"] == 0 or status_of(run_dir) in ("completed", "failed"):
-                future: Future = Future()
+            future: Future = Future()
+            if status_of(run_dir) in ("completed", "failed"):
+                future.set_result(run_dir)
+            elif self.slurm is not None:
+                self.batch.append((key, run_dir, future))
+            elif self.cal.table["jobs"] == 0:
                 future.set_result(self._run(key, run_dir))
             else:
                 future = self.pool.submit(self._run, key, run_dir)
@@ -109,7 +119,27 @@ class Evaluations:
         return run_dir
 
     def run_dir(self, z) -> Path:
-        return self.submit(z).result()
+        future = self.submit(z)
+        if not future.done() and self.slurm is not None:
+            self.flush()
+        return future.result()
+
+    def flush(self) -> None:
+        """Run the points submitted since the last array as one Slurm array (one at a time)."""
+        with self.array_lock:
+            with self.lock:
+                batch, self.batch = self.batch, []
+            if not batch:
+                return                  # taken by the array that just ended
+            points = [scheduler.Point(int(run_dir.name), tuple(self.sets(key))) for key, run_dir, _ in batch]
+            try:
+                scheduler.run_points(self.out, "evals", self.cal.scenario, points, self.slurm, log=self.log)
+            except BaseException as e:
+                for *_, future in batch:
+                    future.set_exception(e)
+                raise
+            for _, run_dir, future in batch:
+                future.set_result(run_dir)
 
     def residuals(self, z) -> np.ndarray:
         """r_k = (s(t_k) − m(t_k)) / w_k; PENALTY everywhere if the run failed."""

@@ -16,6 +16,7 @@ from poroframe.studies import overrides, ranges
 from poroframe.studies.calibration.evaluations import OBJECTIVES
 from poroframe.studies.calibration.optimisers import OPTIMISERS
 from poroframe.studies.ranges import ParameterRange
+from poroframe.studies.scheduler import Scheduler, parse as parse_scheduler
 
 CALIBRATION = (
     Parameter("name", "-", REQUIRED, "name of the calibration (default results directory)", str),
@@ -46,7 +47,7 @@ CALIBRATION = (
 CALIBRATION_EXTRA = ("set", "compare")
 PARAMETER = ranges.schema("initial", "initial value (default: the scenario's)",
                           "fit log10 of the value (permeabilities)", fixed=True)
-TABLES = ("calibration", "target", "parameters")
+TABLES = ("calibration", "target", "parameters", "scheduler")
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,7 @@ class Calibration:
     kind: Any = None                       # the TargetKind (poroframe.studies.target)
     settings: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
     protocol_end: float = math.inf         # s after the stabilisation: the end of the simulated protocol
+    scheduler: Scheduler = Scheduler()     # where the evaluations run ([scheduler])
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -98,8 +100,12 @@ def load(path: Path, registry=None) -> Calibration:
         parameters = _fix_from(path, table, parameters)
     if all(p.fixed for p in parameters):
         raise ScenarioError(where, "parameters", "every parameter is fixed: nothing to fit")
+    where_runs = parse_scheduler(raw.get("scheduler"), where, table["ranks"])
+    if where_runs.slurm and not where_runs.wait:
+        raise ScenarioError(where, "scheduler.wait", "a calibration follows its arrays (each optimiser step "
+                            "needs the last one's results): wait = false is for studies only")
     cal = Calibration(path, MappingProxyType(table), scenario, sets, compare, parameters, kind,
-                      MappingProxyType(dict(settings)))
+                      MappingProxyType(dict(settings)), scheduler=where_runs)
     return _with_initial(cal, registry)
 
 

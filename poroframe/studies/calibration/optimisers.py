@@ -60,7 +60,7 @@ def least_squares_from(ev, z_start: np.ndarray) -> dict:
     def fun(x):
         z = full(x)
         ev.submit(z)                # first: the optimiser needs it before anything else
-        for j in free if ev.cal.table["jobs"] > 0 else ():   # the Jacobian's points alongside (speculative)
+        for j in free if ev.parallel else ():   # the Jacobian's points alongside (speculative)
             zj = z.copy()
             zj[j] += _step(zj, j, h)
             ev.submit(zj)

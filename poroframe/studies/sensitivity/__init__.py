@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shlex
 import sys
 import time as _time
 from concurrent.futures import ThreadPoolExecutor
@@ -12,7 +13,7 @@ from typing import Sequence
 import numpy as np
 
 from poroframe.errors import ScenarioError, SolveError
-from poroframe.studies import overrides
+from poroframe.studies import overrides, scheduler
 from poroframe.studies.batch import message_of, run_point, status_of, wall_of
 from poroframe.studies.ranges import design_thetas
 from poroframe.studies.rows import write_rows
@@ -42,21 +43,44 @@ def run_sample(study: Study, index: int, values: Sequence[float], out: Path, reg
                      ranks=study.table["ranks"], registry=registry)
 
 
-def _run_missing(study: Study, out: Path, X, indices, registry, quiet: bool) -> None:
-    """Run the samples ``indices`` that have not ended: the base run first, then ``jobs`` at a time."""
+def _run_missing(study: Study, out: Path, X, indices, registry, quiet: bool, slurm=None) -> None:
+    """Run the samples ``indices`` that have not ended: here, the base run first, then ``jobs`` at
+    a time; with ``slurm`` (SlurmOptions), as one job array (poroframe.studies.scheduler)."""
     todo = [i for i in indices if status_of(_run_dir(out, i)) not in ("completed", "failed")]
     if not quiet:
+        at_once = f"one Slurm array, {slurm.throttle or 'all'} at a time" if slurm else \
+            f"{max(study.table['jobs'], 1)} at a time"
         print(f"poroframe sensitivity: {study.table['method']}, {len(X)} runs, {len(X) - len(todo)} done, "
-              f"{len(todo)} to run ({max(study.table['jobs'], 1)} at a time)", flush=True)
+              f"{len(todo)} to run ({at_once})", flush=True)
+    if slurm is not None:
+        log = None if quiet else (lambda m: print(f"poroframe sensitivity: slurm: {m}", flush=True))
+        scheduler.run_points(out, "runs", study.scenario, _points(study, X, todo), slurm, log=log)
+        return
     if 0 in todo:                        # the base run first: mean_ratio needs it
         run_sample(study, 0, X[0], out, registry)
         todo.remove(0)
-    if study.table["jobs"] == 0:
+    if study.table["jobs"] == 0 or len(todo) == 1:   # one sample (--only): here, stop signals passed on
         for i in todo:
             run_sample(study, i, X[i], out, registry)
     else:
         with ThreadPoolExecutor(study.table["jobs"]) as pool:
             list(pool.map(lambda i: run_sample(study, i, X[i], out), todo))
+
+
+def _points(study: Study, X, indices) -> list[scheduler.Point]:
+    return [scheduler.Point(i, tuple(overrides.at_point(study.sets, study.parameters, X[i]))) for i in indices]
+
+
+def _submit(study: Study, out: Path, X) -> dict | None:
+    """Submit the samples not ended as one array and the analysis as a job after it (``wait =
+    false``): the job ids; None if every sample has ended (analyse now)."""
+    analysis = (f"{shlex.quote(sys.executable)} -m poroframe.cli sensitivity {shlex.quote(str(study.source.resolve()))}"
+                f" --out {shlex.quote(str(Path(out).resolve()))} --analyse-only")
+    jobs = scheduler.submit_points(out, "runs", study.scenario, _points(study, X, range(len(X))),
+                                   study.scheduler.slurm, analysis)
+    if jobs is None:
+        return None
+    return {"method": study.table["method"], "runs": len(X), "submitted": jobs[0], "analysis_job": jobs[1]}
 
 
 def execute(path: Path, out: Path | None = None, only: int | None = None, analyse_only: bool = False,
@@ -78,8 +102,13 @@ def execute(path: Path, out: Path | None = None, only: int | None = None, analys
     write_design(out / "samples.csv", study.names, X, labels)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     t0 = _time.perf_counter()
+    if not analyse_only and only is None and study.scheduler.slurm and not study.scheduler.wait:
+        submitted = _submit(study, out, X)
+        if submitted is not None:
+            return submitted
     if not analyse_only:
-        _run_missing(study, out, X, [only] if only is not None else range(len(X)), registry, quiet)
+        _run_missing(study, out, X, [only] if only is not None else range(len(X)), registry, quiet,
+                     slurm=study.scheduler.slurm if only is None else None)     # --only: an element itself
     if only is not None:
         return {"sample": only, "status": status_of(_run_dir(out, only))}
     return analyse(study, out, X, labels, base, _time.perf_counter() - t0)

@@ -9,6 +9,7 @@ from poroframe.core import scenario as sc
 from poroframe.core.parameter import REQUIRED, Parameter, did_you_mean, validate_table
 from poroframe.errors import ScenarioError
 from poroframe.studies import overrides, ranges
+from poroframe.studies.scheduler import Scheduler, parse as parse_scheduler
 from poroframe.studies.ranges import ParameterRange
 from poroframe.studies.sensitivity.methods import METHODS
 from poroframe.studies.sensitivity.quantity import QUANTITY
@@ -31,6 +32,7 @@ STUDY = (
               "completed runs, of total degree up to this (chosen by leave-one-out error; 0: none)", int, 0, 8),
 )
 STUDY_EXTRA = ("set",)
+TABLES = ("study", "parameters", "quantities", "scheduler")
 PARAMETER = ranges.schema("base", "base value (default: the scenario's)",
                           "sample log10 of the value uniformly (for permeabilities)")
 
@@ -46,6 +48,7 @@ class Study:
     parameters: tuple[ParameterRange, ...]
     quantities: dict
     quantity: str
+    scheduler: Scheduler = Scheduler()
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -62,8 +65,8 @@ def load(path: Path) -> Study:
     raw = sc.read_toml(path)
     where = str(path)
     for key in raw:
-        if key not in ("study", "parameters", "quantities"):
-            raise ScenarioError(where, key, "unknown table; allowed: study, parameters, quantities")
+        if key not in TABLES:
+            raise ScenarioError(where, key, f"unknown table; allowed: {', '.join(TABLES)}")
     table = validate_table(STUDY, raw.get("study", {}), where, "study", extra=STUDY_EXTRA)
     sets = overrides.set_list(table, where, "study")
     scenario = (path.parent / table["scenario"]).resolve()
@@ -76,7 +79,8 @@ def load(path: Path) -> Study:
     quantity = table["quantity"] or next(iter(quantities))
     if quantity not in quantities:
         raise ScenarioError(where, "study.quantity", f"unknown quantity {quantity!r}; defined: {', '.join(quantities)}")
-    return Study(path, table, scenario, sets, parameters, quantities, quantity)
+    where_runs = parse_scheduler(raw.get("scheduler"), where, table["ranks"])
+    return Study(path, table, scenario, sets, parameters, quantities, quantity, where_runs)
 
 
 def base_values(study: Study, registry) -> list[float]:
