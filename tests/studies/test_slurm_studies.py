@@ -72,13 +72,13 @@ def test_the_scheduler_table_is_validated_before_anything_runs(tmp_path):
 # ---------------------------------------------------------------- on the cluster
 
 @pytest.mark.timeout(240)
-def test_a_study_through_one_array_equals_the_local_study(slurm_cluster, tmp_path):
+def test_a_study_through_one_array_equals_the_local_study(slurm_cluster, tmp_path, report):
     here = sensitivity.execute(write_study(tmp_path, "here", QUICK), tmp_path / "here", quiet=True)
     t0 = time.monotonic()
     there = sensitivity.execute(write_study(tmp_path, "there", QUICK, FAST + "throttle = 2\n"), tmp_path / "there")
     wall = time.monotonic() - t0
     records = _records(tmp_path / "there")
-    print(f"slurm study: {there['runs']} samples, {len(records)} array(s) {[r['indices'] for r in records]}, "
+    report(f"slurm study: {there['runs']} samples, {len(records)} array(s) {[r['indices'] for r in records]}, "
           f"{wall:.1f} s wall")
     assert [r["indices"] for r in records] == [[0, 1, 2]], _logs(tmp_path / "there")
     assert "#SBATCH --array=0-2%2" in (tmp_path / "there" / "slurm" / "array-0.sh").read_text()
@@ -93,7 +93,7 @@ def test_a_study_through_one_array_equals_the_local_study(slurm_cluster, tmp_pat
 
 
 @pytest.mark.timeout(180)
-def test_wait_false_submits_the_array_and_the_analysis_after_it(slurm_cluster, tmp_path):
+def test_wait_false_submits_the_array_and_the_analysis_after_it(slurm_cluster, tmp_path, report):
     path = write_study(tmp_path, "later", QUICK, FAST + "wait = false\n")
     t0 = time.monotonic()
     summary = sensitivity.execute(path, tmp_path / "later", quiet=True)
@@ -101,14 +101,14 @@ def test_wait_false_submits_the_array_and_the_analysis_after_it(slurm_cluster, t
     while not (tmp_path / "later" / "summary.json").exists():      # written by the analysis job
         assert time.monotonic() - t0 < 120, _logs(tmp_path / "later")
         time.sleep(0.2)
-    print(f"wait = false: array {summary['submitted']}, analysis job {summary['analysis_job']}, "
+    report(f"wait = false: array {summary['submitted']}, analysis job {summary['analysis_job']}, "
           f"analysed {time.monotonic() - t0:.1f} s after the submission")
     assert "--analyse-only" in (tmp_path / "later" / "slurm" / "after-analysis.sh").read_text()
     assert json.loads((tmp_path / "later" / "summary.json").read_text())["failed_or_missing"] == []
 
 
 @pytest.mark.timeout(240)
-def test_an_element_cancelled_with_scancel_is_resubmitted_and_the_study_completes(slurm_cluster, tmp_path):
+def test_an_element_cancelled_with_scancel_is_resubmitted_and_the_study_completes(slurm_cluster, tmp_path, report):
     import threading
 
     path = write_study(tmp_path, "cancel", QUICK[1:] + ["time.dt=0.1"], FAST)
@@ -124,7 +124,7 @@ def test_an_element_cancelled_with_scancel_is_resubmitted_and_the_study_complete
     follower.join(200)
     wall = time.monotonic() - t0
     records = _records(out)
-    print(f"cancelled {job}_1: arrays {[r['indices'] for r in records]}, {wall:.1f} s wall")
+    report(f"cancelled {job}_1: arrays {[r['indices'] for r in records]}, {wall:.1f} s wall")
     assert result and not result["failed_or_missing"], _logs(out)
     assert [r["indices"] for r in records] == [[0, 1, 2], [1]], _logs(out)
     first = (out / "slurm" / "logs" / f"index-1.job-{job}.out").read_text()
@@ -133,7 +133,7 @@ def test_an_element_cancelled_with_scancel_is_resubmitted_and_the_study_complete
 
 
 @pytest.mark.timeout(300)
-def test_samples_stopped_by_the_wall_time_warning_resume_from_their_checkpoints(slurm_cluster, tmp_path):
+def test_samples_stopped_by_the_wall_time_warning_resume_from_their_checkpoints(slurm_cluster, tmp_path, report):
     """What ``--signal=B:USR1@50`` sends 50 s before the wall time, sent with scancel once each
     sample has a checkpoint (with a one-minute limit Slurm's own warning comes 10-40 s after the
     start, and again in the resumed attempt: the real wall-time kill is tests/studies/test_slurm.py's;
@@ -160,7 +160,7 @@ def test_samples_stopped_by_the_wall_time_warning_resume_from_their_checkpoints(
     follower.join(250)
     wall = time.monotonic() - t0
     records = _records(out)
-    print(f"wall-time warning: arrays {[r['indices'] for r in records]}, {wall:.1f} s wall")
+    report(f"wall-time warning: arrays {[r['indices'] for r in records]}, {wall:.1f} s wall")
     assert "#SBATCH --signal=B:USR1@50" in (out / "slurm" / "array-0.sh").read_text()
     assert result and not result["failed_or_missing"], _logs(out)
     assert [r["indices"] for r in records] == [[0, 1], [0, 1]], _logs(out)
@@ -188,7 +188,7 @@ optimiser = "least_squares"\njobs = 0\ntolerance = 1e-4\nmax_iterations = 4\n
 
 
 @pytest.mark.timeout(300)
-def test_a_calibration_through_slurm_arrays_gives_the_local_fit(slurm_cluster, tmp_path, monkeypatch):
+def test_a_calibration_through_slurm_arrays_gives_the_local_fit(slurm_cluster, tmp_path, monkeypatch, report):
     from poroframe.core.plugin import load_registry
 
     monkeypatch.setenv("PYTHONPATH", install(tmp_path / "site"))     # the elements load the wave phase
@@ -203,11 +203,11 @@ def test_a_calibration_through_slurm_arrays_gives_the_local_fit(slurm_cluster, t
                                 tmp_path / "there", registry=registry)
     wall = time.monotonic() - t0
     records = _records(tmp_path / "there")
-    print(f"slurm calibration: {there['evaluations']} evaluations (here {here['evaluations']}) in "
-          f"{len(records)} arrays {[r['indices'] for r in records]}, {wall:.1f} s wall")
+    report(f"slurm calibration: {there['evaluations']} evaluations (here {here['evaluations']}) in "
+           f"{len(records)} arrays {[r['indices'] for r in records]}, {wall:.1f} s wall")
     fit = {p["parameter"]: p["value"] for p in there["parameters"]}
-    print("fit there", fit, there["objective_rms_pct_points"], "here",
-          {p["parameter"]: p["value"] for p in here["parameters"]}, here["objective_rms_pct_points"])
+    report(f"slurm calibration: fit {fit}, RMS {there['objective_rms_pct_points']:.3g} %-points; local fit "
+           f"{ {p['parameter']: p['value'] for p in here['parameters']} }, RMS {here['objective_rms_pct_points']:.3g}")
     assert there["failed_evaluations"] == 0, _logs(tmp_path / "there")
     assert [p["value"] for p in there["parameters"]] == [p["value"] for p in here["parameters"]]
     assert there["objective_rms_pct_points"] == here["objective_rms_pct_points"]
