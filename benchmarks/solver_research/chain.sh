@@ -1,7 +1,7 @@
 #!/bin/bash
 # the final measurement chain (serial, one process at a time)
-cd /work/baseline
-S=/work/scratch/solver
+cd "$(dirname "$0")/../.."      # a checkout of aef69dc with these scripts copied in (see README.md)
+S=benchmarks/solver_research
 CF=selfp_lower_scaled,a11J_lower_scaled,fs_lower,mult_2,mult_3
 for s in 0.6 0.45; do
   timeout 1200 bin/fenicsx python3 $S/linsolve.py --scale $s --t-load 28 --dt-load 7 --transform 1 --direct 1 --configs $CF > $S/out_sweep3_s$s.txt 2>&1
