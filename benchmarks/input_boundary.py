@@ -350,6 +350,7 @@ def judge(case: Case, cwd: Path) -> tuple[bool, str]:
         why.append("wrote output")
     if any(tree_hash(k) != before[k] for k in case.keep):
         why.append("changed/deleted a user's file")
+    said = said.replace(str(cwd) + "/", "")                  # the case folder: reported relative
     last = [line for line in said.strip().splitlines() if line.strip()][-1:] or [""]
     return not why, ("ok" if not why else ", ".join(why)) + f" ({time.perf_counter() - t0:.1f} s): {last[0][:160]}"
 
