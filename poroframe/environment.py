@@ -49,6 +49,6 @@ def versions() -> dict[str, str]:
         "dolfinx": dolfinx.__version__,
         "petsc": "%d.%d.%d" % PETSc.Sys.getVersion(),
         "petsc4py": petsc4py.__version__,
-        "mpi": MPI.Get_library_version().splitlines()[0].strip(),
+        "mpi": MPI.Get_library_version().replace("\x00", "").splitlines()[0].strip(),   # C string padding
         "blas": f"{blas_vendor(blas)} ({', '.join(blas)})",
     }

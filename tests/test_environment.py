@@ -35,6 +35,7 @@ def test_versions_names_everything():
     assert set(v) == {"poroframe", "dolfinx", "petsc", "petsc4py", "mpi", "blas"}
     assert v["petsc"].startswith("3.")
     assert "OpenBLAS" in v["blas"]
+    assert all(value.isprintable() for value in v.values())     # run.json and --version are text
 
 
 def _poisson_script() -> str:
