@@ -100,7 +100,7 @@ def run(scenario: Scenario, registry: Registry, out: Path | None = None, comm: M
     with lifecycle.logging_into(out / "run.log", comm):
         parts, outcome = _Parts(), lifecycle.Outcome()
         try:
-            with lifecycle.recorded(outcome, out), StopSignals() as signals:
+            with lifecycle.recorded(outcome), StopSignals() as signals:
                 loop = _build(setting, parts, signals, geometry)
                 if resume is None:
                     loop.start()

@@ -114,10 +114,9 @@ class Outcome:
 
 
 @contextmanager
-def recorded(outcome: Outcome, out: Path | None = None):
+def recorded(outcome: Outcome):
     """Record in ``outcome`` how the ``with`` block ended, log it and re-raise: a crash never
-    reads as complete. A stop of a run without a checkpoint in ``out`` says so instead of
-    advising ``--resume``."""
+    reads as complete."""
     try:
         yield outcome
         outcome.status = "completed"
@@ -127,12 +126,6 @@ def recorded(outcome: Outcome, out: Path | None = None):
         raise
     except RunStopped as e:
         outcome.status, outcome.message = "interrupted", str(e)
-        if out is not None and "--resume" in outcome.message and \
-                not any((Path(out) / checkpoint.DIRECTORY).glob("step-*")):
-            outcome.message = (outcome.message.split("; continue with", 1)[0] + "; no checkpoint was "
-                               "written (no [checkpoint] schedule): run it again from the start")
-            log.warning(outcome.message)
-            raise RunStopped(outcome.message) from None
         log.warning(outcome.message)
         raise
     except KeyboardInterrupt:

@@ -10,6 +10,7 @@ from typing import Callable
 from mpi4py import MPI
 
 from poroframe.errors import RunStopped
+from poroframe.run import checkpoint
 from poroframe.run.loop import Observer, StepInfo
 
 
@@ -56,5 +57,9 @@ class StopOnSignal(Observer):
             return
         name = signal.Signals(stop).name
         self._before_stop(f"signal {name}")
-        raise RunStopped(f"stopped by {name} after step {step.step} (t = {step.t:g} s); continue with: "
-                         f"poroframe run --resume {self._out}")
+        stopped = f"stopped by {name} after step {step.step} (t = {step.t:g} s)"
+        written = any((self._out / checkpoint.DIRECTORY).glob("step-*")) if self._comm.rank == 0 else None
+        if self._comm.bcast(written, root=0):
+            raise RunStopped(f"{stopped}; continue with: poroframe run --resume {self._out}")
+        raise RunStopped(f"{stopped}; no checkpoint was written (no [checkpoint] schedule): run it "
+                         "again from the start")

@@ -58,14 +58,23 @@ def test_the_field_output_estimate_scales_with_writes_and_nodes():
 
 
 def test_a_stop_without_a_checkpoint_does_not_advise_resume(tmp_path):
+    """The stop observer words the stop: --resume only when a checkpoint exists."""
+    import signal as sig
+    from types import SimpleNamespace
+
+    from poroframe.run.loop import StepInfo
+    from poroframe.run.signals import StopOnSignal
+
+    stopper = StopOnSignal(SimpleNamespace(stop=lambda comm: int(sig.SIGTERM)), MPI.COMM_WORLD, tmp_path,
+                           lambda reason: None)
+    step = StepInfo(1.5, 0.5, 3, None, None, 0, False)
     outcome = lifecycle.Outcome()
     with pytest.raises(RunStopped) as e:
-        with lifecycle.recorded(outcome, tmp_path):
-            raise RunStopped(f"stopped by SIGTERM after step 3 (t = 1.5 s); continue with: "
-                             f"poroframe run --resume {tmp_path}")
+        with lifecycle.recorded(outcome):
+            stopper.on_accept(step)
     assert "--resume" not in str(e.value) and "no checkpoint" in str(e.value)
     assert outcome.status == "interrupted"
     (tmp_path / "checkpoints" / "step-00000003").mkdir(parents=True)
     with pytest.raises(RunStopped, match="--resume"):
-        with lifecycle.recorded(lifecycle.Outcome(), tmp_path):
-            raise RunStopped("stopped; continue with: poroframe run --resume X")
+        with lifecycle.recorded(lifecycle.Outcome()):
+            stopper.on_accept(step)
