@@ -25,7 +25,6 @@ script.py`` may call :func:`run` with ``ranks=1``: the run then uses every rank 
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -84,24 +83,19 @@ def registry(extra_plugins: Iterable[Any] = ()):
     return load_registry(extra_plugins)
 
 
-def _toml_literal(value: Any, key: str) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value)          # a TOML basic string
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_literal(v, key) for v in value) + "]"
-    if isinstance(value, Mapping):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {_toml_literal(v, key)}" for k, v in value.items()) + "}"
-    raise ScenarioError("overrides", key, f"cannot write a {type(value).__name__} as a scenario value "
-                        "(allowed: numbers, strings, booleans, lists, dicts)")
-
-
 def overrides_of(overrides: Mapping[str, Any] | None) -> list[str]:
-    """``{"time.dt": 0.25}`` as the command line's ``--set`` items (``["time.dt=0.25"]``)."""
-    return [f"{key}={_toml_literal(value, key)}" for key, value in (overrides or {}).items()]
+    """``{"time.dt": 0.25}`` as the command line's ``--set`` items (``["time.dt=0.25"]``), written
+    by the studies' own override builder."""
+    from poroframe.studies.overrides import override
+
+    items = []
+    for key, value in (overrides or {}).items():
+        try:
+            items.append(override(key, value))
+        except TypeError:
+            raise ScenarioError("overrides", key, f"cannot write a {type(value).__name__} as a scenario value "
+                                "(allowed: numbers, strings, booleans, lists, dicts)") from None
+    return items
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None, *, plugins=None):

@@ -565,22 +565,24 @@ def _basic_string(text: str) -> str:
                          for c in text) + '"'
 
 
+def toml_value(v) -> str:
+    """One TOML value written inline (tables as ``{ k = v }``, floats as their repr)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return _basic_string(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{_key(k)} = {toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
 def dumps(raw: Mapping[str, Any]) -> str:
     """TOML text of ``raw`` (tables of scalars, lists, and nested tables)."""
     lines: list[str] = []
-
-    def scalar(v) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v)
-        if isinstance(v, str):
-            return _basic_string(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(scalar(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{ " + ", ".join(f"{_key(k)} = {scalar(x)}" for k, x in v.items()) + " }"
-        raise TypeError(f"cannot write {v!r} as TOML")
 
     def table(prefix: str, t: Mapping) -> None:
         plain = {k: v for k, v in t.items() if not isinstance(v, dict) or _inline(v)}
@@ -588,7 +590,7 @@ def dumps(raw: Mapping[str, Any]) -> str:
         if prefix and (plain or not nested):
             lines.append(f"\n[{prefix}]")
         for k, v in plain.items():
-            lines.append(f"{_key(k)} = {scalar(v)}")
+            lines.append(f"{_key(k)} = {toml_value(v)}")
         for k, v in nested.items():
             table(f"{prefix}.{_key(k)}" if prefix else _key(k), v)
 

@@ -9,8 +9,8 @@ from poroframe.errors import ScenarioError
 
 
 def literal(value: Any) -> str:
-    """``value`` as a TOML literal (a float as its repr)."""
-    return sc.dumps({"v": value}).split("=", 1)[1].strip()
+    """``value`` as a TOML literal (a float as its repr, a table inline)."""
+    return sc.toml_value(value)
 
 
 def override(key: str, value: Any) -> str:
