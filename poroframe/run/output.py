@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import json
+import math
 import os
 import shutil
 import socket
@@ -255,14 +256,31 @@ def read_csv(csv_path: Path):
     return header, np.atleast_2d(np.genfromtxt(csv_path, delimiter=",", skip_header=1))
 
 
+# SI prefixes offered for these units (power of ten of one unit, as a name)
+_PREFIXES = {"m": {-6: "µm", -3: "mm", 0: "m"}, "m^2": {-6: "mm^2", 0: "m^2"},
+             "m^3": {-9: "mm^3", 0: "m^3"}, "Pa": {0: "Pa", 3: "kPa", 6: "MPa"},
+             "m^3 s": {-9: "mm^3 s", 0: "m^3 s"}}
+
+
+def readable(unit: str, values) -> tuple[float, str]:
+    """(factor, unit) that shows ``values`` (an array) [unit] with a convenient SI prefix."""
+    import numpy as np
+
+    finite = np.abs(values[np.isfinite(values)])
+    prefixes = _PREFIXES.get(unit)
+    if prefixes is None or finite.size == 0 or finite.max() == 0:
+        return 1.0, unit
+    power = math.floor(math.log10(finite.max()))
+    best = max((p for p in prefixes if p <= power), default=min(prefixes))
+    return 10.0 ** -best, prefixes[best]
+
+
 def plot_series(series: Mapping[str, tuple[list[str], Any]], png_path: Path, title: str,
                 units: Mapping[str, str] | None = None) -> None:
     """One panel per probe against time [s]; one line per entry of ``series`` (label ->
     (header, data) as read by :func:`read_csv`); each y axis in the probe's unit (``units``),
     with a readable SI prefix."""
     import numpy as np
-
-    from poroframe.run.summary import readable
 
     import matplotlib
 

@@ -3,19 +3,13 @@ unit, and behind a probe the band of a registered target (e.g. a plugin's corrid
 
 from __future__ import annotations
 
-import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-# SI prefixes offered for these units (power of ten of one unit, as a name)
-_PREFIXES = {"m": {-6: "µm", -3: "mm", 0: "m"}, "m^2": {-6: "mm^2", 0: "m^2"},
-             "m^3": {-9: "mm^3", 0: "m^3"}, "Pa": {0: "Pa", 3: "kPa", 6: "MPa"},
-             "m^3 s": {-9: "mm^3 s", 0: "m^3 s"}}
-
+from poroframe.run.output import read_csv, readable
 
 @dataclass(frozen=True)
 class Band:
@@ -77,24 +71,6 @@ def probe_unit(model, spec) -> str:
     return unit
 
 
-def readable(unit: str, values: np.ndarray) -> tuple[float, str]:
-    """(factor, unit) that shows ``values`` [unit] with a convenient SI prefix."""
-    finite = np.abs(values[np.isfinite(values)])
-    prefixes = _PREFIXES.get(unit)
-    if prefixes is None or finite.size == 0 or finite.max() == 0:
-        return 1.0, unit
-    power = math.floor(math.log10(finite.max()))
-    best = max((p for p in prefixes if p <= power), default=min(prefixes))
-    return 10.0 ** -best, prefixes[best]
-
-
-def _read(csv_path: Path) -> dict[str, np.ndarray]:
-    with open(csv_path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    data = np.array([[float(v) if v != "" else np.nan for v in row] for row in rows[1:]], dtype=float)
-    return {name: data[:, i] for i, name in enumerate(rows[0])}
-
-
 def draw(csv_path: Path, png_path: Path, title: str, panels: Sequence[Sequence[str]],
          units: Mapping[str, str], band: Band | None = None) -> Path:
     """One panel per entry of ``panels`` (probe names sharing an axis), stacked over the time axis
@@ -104,7 +80,8 @@ def draw(csv_path: Path, png_path: Path, title: str, panels: Sequence[Sequence[s
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    probes = _read(csv_path)
+    header, data = read_csv(csv_path)
+    probes = {name: data[:, i] for i, name in enumerate(header)}
     t = probes["time"]
     fig, axes = plt.subplots(len(panels), 1, figsize=(8.0, 2.1 * len(panels) + 0.6), sharex=True,
                              squeeze=False)
