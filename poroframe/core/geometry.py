@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
@@ -24,12 +24,15 @@ class Region:
 
 @dataclass(frozen=True)
 class Geometry:
-    """A distributed mesh with its cell and facet markers and their names."""
+    """A distributed mesh with its cell and facet markers and their names; ``facts``: how a
+    generator built it (e.g. the element sizes used [m], the refinement level), the same on
+    every rank, recorded in run.json's ``mesh`` entry (empty for a mesh read from a file)."""
 
     mesh: Any
     cell_tags: Any
     facet_tags: Any
     regions: Mapping[str, Region]
+    facts: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def dim(self) -> int:

@@ -1,14 +1,20 @@
 """Geometry kinds ``column`` (the confined-compression column of MODEL.md scenario A, generated
-with gmsh) and ``file`` (any gmsh ``.msh`` with physical names)."""
+with gmsh) and ``file`` (any gmsh ``.msh`` with physical names); and what generated geometries share:
+gmsh in a ``with`` block, the size factor of a refinement level or of a target cell count, and the
+facts a generator reports of the mesh it built."""
 
 from __future__ import annotations
 
+import dataclasses
+
+import math
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any, Callable, Mapping
 
 from poroframe.errors import ScenarioError
 from poroframe.core import msh
-from poroframe.core.geometry import GeometryType, Region
+from poroframe.core.geometry import Geometry, GeometryType, Region
 from poroframe.fem import from_gmsh_model
 from poroframe.core.hookspecs import hookimpl
 from poroframe.core.parameter import REQUIRED, Parameter
@@ -47,6 +53,58 @@ class Gmsh:
             self.gmsh.finalize()
         else:
             self.gmsh.clear()
+
+
+def with_facts(geometry: Geometry, facts: Mapping[str, Any]) -> Geometry:
+    """``geometry`` with the generator's ``facts`` (see :class:`poroframe.core.geometry.Geometry`)."""
+    return dataclasses.replace(geometry, facts=MappingProxyType(dict(facts)))
+
+
+def refinement_factor(level: int, dim: int = 3) -> float:
+    """The size factor of refinement ``level``: sizes divided by 2^(level/dim), so that a mesh
+    of ``dim`` dimensions has about 2^level times the cells (exactly 1.0 at level 0)."""
+    return 1.0 if level == 0 else 2.0 ** (-level / dim)
+
+
+def search_factor(count: Callable[[float], int], target: int, exponent: float, tolerance: float = 0.1,
+                  tries: int = 5) -> tuple[float, int, int]:
+    """The size factor ``s`` whose mesh has about ``target`` cells, as ``(s, cells, meshings)``.
+
+    ``count(s)`` meshes with the sizes scaled by ``s`` and returns its cell count; the last call
+    is the mesh of the returned factor. Starts at ``s = 1`` (the given sizes: the cheap probe),
+    steps by the power law cells ∝ s^-``exponent`` (calibrated), then by secants of log(cells)
+    against log(s) through the last two meshes, until the count is within ``tolerance`` (relative)
+    or after ``tries`` meshings (then the closest, meshed once more if it was not the last)."""
+    trials: list[tuple[float, int]] = []
+    s = 1.0
+    for _ in range(tries):
+        trials.append((s, count(s)))
+        n = trials[-1][1]
+        if abs(n / target - 1.0) <= tolerance:
+            return s, n, len(trials)
+        slope = exponent
+        if len(trials) > 1 and trials[-2][1] != n and trials[-2][0] != s:
+            slope = min(max(math.log(n / trials[-2][1]) / math.log(trials[-2][0] / s), 1.0), 4.0)
+        s *= (n / target) ** (1.0 / slope)
+    best = min(trials, key=lambda t: abs(math.log(t[1] / target)))
+    if best is not trials[-1]:
+        count(best[0])
+    return best[0], best[1], len(trials) + (best is not trials[-1])
+
+
+def radius_ratio(x):
+    """Cell quality 3·r_in/r_circ of tetrahedra with vertex coordinates ``x`` (n, 4, 3) [m]:
+    1 for the regular tetrahedron, 0 for a flat one (a sliver)."""
+    import numpy as np
+
+    a, b, c = (x[:, i] - x[:, 0] for i in (1, 2, 3))
+    volume = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c))) / 6
+    area = sum(np.linalg.norm(np.cross(x[:, j] - x[:, i], x[:, k] - x[:, i]), axis=1) / 2
+               for i, j, k in ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)))
+    length = lambda i, j: np.linalg.norm(x[:, i] - x[:, j], axis=1)
+    p, q, r = length(0, 1) * length(2, 3), length(0, 2) * length(1, 3), length(0, 3) * length(1, 2)
+    r_circ = np.sqrt(np.clip((p + q + r) * (p + q - r) * (p - q + r) * (-p + q + r), 0.0, None)) / (24 * volume)
+    return 3 * (3 * volume / area) / r_circ
 
 
 def build_column(comm, p):
