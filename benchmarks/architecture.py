@@ -27,7 +27,7 @@ LAYERS = (
     ("poroframe.run",),
     ("poroframe.studies",),
     ("poroframe.cli", "poroframe.api"),
-    ("poroframe_builtins", "poroframe_ldf", "poroframe_neohookean"),    # plugins: on top
+    ("poroframe_builtins", "poroframe_ldf", "poroframe_neohookean", "poroframe_vascular_tone"),   # plugins: on top
 )
 
 

@@ -52,3 +52,94 @@ def test_checkpoint_cost():
     sizes, overhead = checkpoint_cost.main([])
     assert all(r["seconds"] > 0 and r["mb"] > 0 for r in sizes)
     assert overhead[1]["checkpoints"] == 17 and overhead[1]["write_pct"] < 5
+
+
+def test_mesh_ladder():
+    """Generated phalanx meshes from ~2k to beyond 250k cells (meshing only; a few minutes)."""
+    from benchmarks import mesh_ladder
+
+    rows = mesh_ladder.main([])
+    assert max(r["cells"] for r in rows) >= 250_000
+
+
+def test_solver_iterations():
+    """fieldsplit: Krylov iterations per Newton iteration within ±30 % over 24× in cells and on
+    1 and 2 ranks (about 15 minutes)."""
+    from benchmarks import solver_scalability
+
+    rows = solver_scalability.main(["iterations"])
+    assert all(r["status"] == "completed" for r in rows)
+    k = [r["krylov_per_newton"] for r in rows]
+    assert max(k) <= 1.3 * min(k)           # within +30 % of the smallest
+
+
+def test_solver_scaling_refined():
+    """fieldsplit against chord and direct on the published refined mesh, 1 and 2 ranks."""
+    from benchmarks import scaling
+
+    rows = scaling.main(["--mesh-file", "data/meshes/phalanx_refined.msh", "--end", "3",
+                         "--presets", "fieldsplit", "chord", "direct"])
+    fs = {r["ranks"]: r for r in rows if r["preset"] == "fieldsplit" and r["status"] == "completed"}
+    assert fs[1]["step_s"] / fs[2]["step_s"] > 1.5
+    assert fs[2]["peak_memory_mb"] / 2 < 1024
+
+
+SPACE_TIME_TOY = ["--sets", "1", "--levels", "-3", "0", "--dt", "1", "0.5", "--ref-level", "0", "--ref-dt", "0.5",
+                  "--set", "time.end=6", "--checkpoint-steps", "2"]
+
+
+def test_space_time_toy_interrupted_and_resumed(tmp_path):
+    """The space-time driver on a toy plan (two coarse rungs, Δt 1 and 0.5 s, both schemes, 6 s):
+    interrupted (SIGTERM to the driver) during a run, run again (that run resumed), reported; the
+    resumed run's probes equal an uninterrupted run's (about 2 minutes)."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import numpy as np
+
+    from benchmarks import space_time as st
+
+    dirs = ["--work", str(tmp_path / "work"), "--results", str(tmp_path / "results")]
+    cmd = [sys.executable, "-m", "benchmarks.space_time", "run", *SPACE_TIME_TOY, *dirs]
+    driver = subprocess.Popen(cmd, cwd=st.ROOT)
+    steps = tmp_path / "work" / "set1" / "L0_1_backward_euler" / "steps.csv"
+    while driver.poll() is None and not (steps.exists() and len(steps.read_text().splitlines()) >= 4):
+        time.sleep(0.1)
+    driver.send_signal(signal.SIGTERM)
+    assert driver.wait(timeout=300) == 3                        # runs left to do
+    interrupted = st.Run(1, "L0", 1.0, "backward_euler")
+    assert st.state_of(interrupted, tmp_path / "work", tmp_path / "results") == "resume"
+    assert st.main(["run", *SPACE_TIME_TOY, *dirs]) == 0
+    rec = json.loads(st.result_paths(tmp_path / "results", interrupted)[1].read_text())
+    assert rec["status"] == "completed" and rec["segments"] == 2
+    assert st.main(["run", "--sets", "1", "--levels", "0", "--dt", "1", "--schemes", "backward_euler",
+                    "--ref-level", "0", "--ref-dt", "1", "--set", "time.end=6", "--work", str(tmp_path / "w2"),
+                    "--results", str(tmp_path / "r2")]) == 0
+    resumed = st.read_probes(st.result_paths(tmp_path / "results", interrupted)[0])
+    straight = st.read_probes(st.result_paths(tmp_path / "r2", interrupted)[0])
+    assert np.allclose(resumed["ldf"], straight["ldf"], rtol=1e-8, atol=0)
+    out = st.main(["report", *SPACE_TIME_TOY, *dirs, "--out", str(tmp_path / "report")])
+    assert out["missing"] == [] and len(out["rows"]) == 8
+    assert all(np.isfinite(r["rmse"]) for r in out["rows"])
+    assert (tmp_path / "report" / "space_time_set1.png").exists()
+
+
+def test_space_time_report():
+    """The report of the committed space-time results (benchmarks/results/space_time/, filled
+    session by session by ``python3 -m benchmarks.space_time run --budget-minutes M``): every run
+    with a reference has its errors; each reference is converged (< 0.2 %-point RMSE against half
+    its resolution in space and time) once both runs exist."""
+    import numpy as np
+
+    from benchmarks import space_time as st
+
+    if not any(st.RESULTS.glob("set*/*.json")):
+        pytest.skip("no space-time results committed yet: run python3 -m benchmarks.space_time run")
+    out = st.main(["report"])
+    refs = {(r["set"]) for r in out["rows"] if r["is_reference"] and r["status"] == "completed"}
+    assert all(np.isfinite(r["rmse"]) for r in out["rows"] if r["set"] in refs and r["status"] == "completed")
+    text = (st.RESULTS.parent / "space_time.md").read_text()
+    assert "does NOT meet" not in text

@@ -47,7 +47,9 @@ class StateQuantity:
     answers ``field``, ``quantity`` (only for the names in ``requires``), ``previous``, ``test``
     and ``measures``. ``overrides`` declares that this quantity replaces another phase's of the
     same name (e.g. the cells redefine the solid pressure); without it, two providers of one
-    name are an error. A quantity's name is never the kind of a law.
+    name are an error. A quantity's name is never the kind of a law. ``optional`` (as for
+    :class:`Term`): the quantities it uses when some selected phase provides them
+    (``state.has_quantity(name)`` tells); their absence is not an error.
     """
 
     name: str
@@ -56,6 +58,7 @@ class StateQuantity:
     description: str
     requires: tuple[str, ...] = ()
     overrides: bool = False
+    optional: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,24 @@ class Term:
     description: str
     requires: tuple[str, ...] = ()
     optional: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class RowCombination:
+    """For the linear solves only: equation ``source`` is also tested with ``factor`` times the
+    test function of ``target`` (the test-function substitution q_source -> q_source +
+    factor·q_target), so that the ``target`` row of the linear system becomes target +
+    factor·source. A constant, invertible row operation: the Newton iterates do not change, but
+    a block preconditioner sees better blocks (e.g. the interstitial-fluid balance = mixture −
+    blood as the p_l row, instead of the mixture balance whose p_l block the blood flux makes
+    indefinite). Used by the solver presets that ask for it (``fieldsplit``); both fields must
+    have the same element.
+    """
+
+    source: str
+    target: str
+    factor: float
+    description: str
 
 
 @dataclass(frozen=True)
@@ -155,6 +176,11 @@ class Phase:
     internal: tuple[InternalVariable, ...] = ()
     outputs: tuple[Output, ...] = ()
     parameters: Mapping[str, Any] = field(default_factory=dict)
+    row_combinations: tuple[RowCombination, ...] = ()
+    """how the phase's equations are combined in the linear system (see :class:`RowCombination`)"""
+    preconditioner_terms: tuple[Term, ...] = ()
+    """bilinear forms ``build(state)`` (with ``state.trial(name)``) added to the Jacobian to make
+    the preconditioning matrix of the block presets (e.g. the fixed-stress mass of a pressure)"""
 
 
 @dataclass(frozen=True)

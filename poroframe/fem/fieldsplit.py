@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 
@@ -33,12 +34,23 @@ def set_splits(pc, splits: Sequence[Split], start: int, owned: int, comm) -> lis
         keep = order[dofs[order] < owned]
         iset = PETSc.IS().createGeneral((start + dofs[keep]).astype(PETSc.IntType), comm=comm)
         if split.coordinates is not None:
-            nsp = rigid_body_modes(split.coordinates[keep], split.components[keep], comm)
+            components = split.components[keep]
+            nsp = rigid_body_modes(split.coordinates[keep], components, comm)
             iset.compose("nearnullspace", nsp)
             objects.append(nsp)
+            gdim = split.coordinates.shape[1]
+            if _interleaved(components, gdim, comm):
+                iset.setBlockSize(gdim)         # nodal blocks: AMG aggregates nodes, not scalar dofs
         pc.setFieldSplitIS((split.name, iset))
         objects.append(iset)
     return objects
+
+
+def _interleaved(components: np.ndarray, gdim: int, comm) -> bool:
+    """Whether the (sorted) dofs come in nodal groups x, y(, z) on every rank."""
+    n = len(components)
+    local = n % gdim == 0 and bool(np.all(components == np.tile(np.arange(gdim), n // gdim)))
+    return bool(comm.allreduce(int(local), op=MPI.MIN))
 
 
 def rigid_body_modes(coordinates: np.ndarray, components: np.ndarray, comm) -> PETSc.NullSpace:

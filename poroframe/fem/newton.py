@@ -16,6 +16,7 @@ from petsc4py import PETSc
 from poroframe.fem.compilation import jit
 from poroframe.fem.convergence import BlockConvergence
 from poroframe.fem.fieldsplit import Split, set_splits
+from poroframe.fem.linear import BlockScaling, ForcingTerm
 from poroframe.fem.reuse import Reuse, ReusePolicy
 
 _solver_ids = itertools.count()
@@ -45,16 +46,21 @@ class NewtonSolver:
     ``atol``, ``stol``, ``max_iterations``, ``force_iteration`` and ``divergence``.
     ``options`` are PETSc options without prefix; each solver gets its own prefix so that runs
     in one process do not share options. ``reuse`` says when the preconditioner is rebuilt;
-    ``splits`` define the blocks of a fieldsplit preconditioner (with ``pc_type = fieldsplit``).
-    A failed solve with a kept preconditioner is retried once as plain Newton.
+    ``splits`` define the blocks of a fieldsplit preconditioner (with ``pc_type = fieldsplit``);
+    ``P`` is the form of a preconditioning matrix other than the Jacobian; ``scaling`` solves
+    each linear system in per-block scaled unknowns (:class:`~poroframe.fem.linear.BlockScaling`);
+    ``forcing`` sets the Krylov tolerance of each iteration (inexact Newton,
+    :class:`~poroframe.fem.linear.ForcingTerm`). A failed solve with a kept preconditioner is
+    retried once as plain Newton.
     """
 
     def __init__(self, F, w, bcs: Sequence, options: Mapping[str, Any], blocks: Sequence[np.ndarray],
                  rtol: float, atol: float, stol: float, max_iterations: int,
                  force_iteration: bool = True, J=None, reuse: Reuse = Reuse(),
-                 splits: Sequence[Split] = (), divergence: float = 1e10):
+                 splits: Sequence[Split] = (), divergence: float = 1e10, P=None, scaling: bool = False,
+                 forcing: ForcingTerm | None = None):
         self._comm = w.function_space.mesh.comm
-        self._compile(F, w, J)
+        self._compile(F, w, J, P)
         self._bcs, self._w = list(bcs), w
         self._allocate()
         owned = self._x.getLocalSize()
@@ -62,6 +68,10 @@ class NewtonSolver:
         self._convergence = BlockConvergence(owned_blocks, self._comm, rtol, atol, stol,
                                              max_iterations, force_iteration, divergence)
         self._policy = ReusePolicy(reuse)
+        self._scaling = BlockScaling(owned_blocks, self._bc_rows(owned), self._x, self._comm) if scaling else None
+        if self._scaling is not None:
+            self._objects += [self._scaling.D, self._scaling.S, self._scaling.R]
+        self._forcing = forcing
         self.prefix = f"poroframe{next(_solver_ids)}_"
         opts = PETSc.Options()
         for key, value in options.items():
@@ -69,11 +79,19 @@ class NewtonSolver:
         self.snes = self._create_snes(splits, owned)
 
     # ------------------------------------------------------------------ set-up
-    def _compile(self, F, w, J) -> None:
-        """The residual form and its Jacobian (the Gateaux derivative unless ``J`` is given)."""
+    def _compile(self, F, w, J, P) -> None:
+        """The residual form, its Jacobian (the Gateaux derivative unless ``J`` is given) and the
+        preconditioning form ``P`` (None: the Jacobian)."""
         if J is None:
             J = ufl.derivative(F, w, ufl.TrialFunction(w.function_space))
         self._L, self._a = jit(self._comm, lambda: fem.form(F)), jit(self._comm, lambda: fem.form(J))
+        self._p_form = None if P is None else jit(self._comm, lambda: fem.form(P))
+
+    def _bc_rows(self, owned: int) -> np.ndarray:
+        """The owned local rows of the Dirichlet conditions."""
+        rows = [bc.dof_indices()[0] for bc in self._bcs]
+        rows = np.unique(np.concatenate(rows)) if rows else np.zeros(0, dtype=np.int64)
+        return rows[rows < owned]
 
     def _allocate(self) -> None:
         """Residual vector, Jacobian matrix, the solution and work vectors."""
@@ -82,7 +100,7 @@ class NewtonSolver:
         self._x = self._w.x.petsc_vec.copy()
         self._x0 = self._x.duplicate()       # the initial guess, for the retry
         self._objects: list = []              # further PETSc objects to destroy
-        self._Ax, self._xj = self._x.duplicate(), self._x.duplicate()
+        self._Ax, self._xj, self._work = self._x.duplicate(), self._x.duplicate(), self._x.duplicate()
 
     def _create_snes(self, splits: Sequence[Split], owned: int):
         """The SNES with its callbacks; KSP and PC configured from the prefixed options (and the
@@ -91,12 +109,15 @@ class NewtonSolver:
         snes.setOptionsPrefix(self.prefix)
         snes.setFunction(self._residual, self._b)
         self._P = self._A
-        if self._policy.reuse.separate_preconditioner:
-            self._P = fem_petsc.create_matrix(self._a)
+        if self._policy.reuse.separate_preconditioner or self._p_form is not None:
+            self._P = fem_petsc.create_matrix(self._p_form or self._a)
             self._objects.append(self._P)
         snes.setJacobian(self._jacobian, self._A, self._P)
         snes.setFromOptions()
         ksp = snes.getKSP()
+        if self._scaling is not None:
+            ksp.setPreSolve(self._scaling.presolve)
+            ksp.setPostSolve(self._scaling.postsolve)
         if splits:
             start = self._x.getOwnershipRange()[0]
             self._objects += set_splits(ksp.getPC(), splits, start, owned, self._comm)
@@ -133,6 +154,8 @@ class NewtonSolver:
             lambda: (self.block_norms(snes.getSolutionUpdate()), self.block_norms(snes.getSolution())))
         if it > 0 and reason == PETSc.SNES.ConvergedReason.ITERATING:
             self._policy.after_linear_solve(snes.getKSP().getIterationNumber())
+        if self._forcing is not None and reason == PETSc.SNES.ConvergedReason.ITERATING:
+            snes.getKSP().setTolerances(rtol=self._forcing.next(it, self._convergence.last[1]))
         return reason
 
     def _term_sizes(self, x) -> np.ndarray:
@@ -144,7 +167,10 @@ class NewtonSolver:
         for block in blocks:
             self._xj.set(0.0)
             self._xj.getArray()[block] = xa[block]
-            self._A.mult(self._xj, self._Ax)
+            if self._scaling is not None:            # the physical Jacobian of the scaled one
+                self._scaling.unscaled_product(self._A, self._xj, self._Ax, self._work)
+            else:
+                self._A.mult(self._xj, self._Ax)
             sizes = np.maximum(sizes, self.block_norms(self._Ax))
         return sizes
 
@@ -165,15 +191,21 @@ class NewtonSolver:
         # left untouched (chord: A is P and is not reassembled; lagged: A is a separate matrix)
         if self._policy.reuse.keeps_jacobian and not rebuild:
             return                          # the chord method: keep J and its factorisation
-        self._assemble_jacobian(A)
-        if rebuild and self._P.handle != self._A.handle:
-            self._assemble_jacobian(self._P)
+        separate = self._P.handle != self._A.handle
+        self._assemble_jacobian(A, self._a)
+        if rebuild and separate:
+            self._assemble_jacobian(self._P, self._p_form or self._a)
+        if self._scaling is not None:
+            self._scaling.fix(self._P)
+            self._scaling.scale(A)
+            if rebuild and separate:
+                self._scaling.scale(self._P)
         if rebuild:
             self._policy.built()
 
-    def _assemble_jacobian(self, M) -> None:
+    def _assemble_jacobian(self, M, form) -> None:
         M.zeroEntries()
-        fem_petsc.assemble_matrix(M, self._a, bcs=self._bcs)
+        fem_petsc.assemble_matrix(M, form, bcs=self._bcs)
         M.assemble()
 
     # ------------------------------------------------------------------ solving
@@ -212,5 +244,6 @@ class NewtonSolver:
         for key in list(opts.getAll()):
             if key.startswith(self.prefix):
                 opts.delValue(key)
-        for obj in (self.snes, self._A, self._b, self._x, self._x0, self._Ax, self._xj, *self._objects):
+        for obj in (self.snes, self._A, self._b, self._x, self._x0, self._Ax, self._xj, self._work,
+                    *self._objects):
             obj.destroy()

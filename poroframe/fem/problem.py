@@ -6,7 +6,7 @@ The core never asks which phase it holds: it sums what the phases contribute.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -17,7 +17,8 @@ from poroframe.errors import PluginError, SolveError
 from poroframe.core.geometry import Geometry
 from poroframe.core.model import DOMAIN, Model
 from poroframe.core.phase import COMPONENTS, VECTOR
-from poroframe.fem.solvers import REUSE
+from poroframe.fem import linear
+from poroframe.fem.solvers import BLOCK, REUSE, resolve
 from poroframe.core.state import State
 
 
@@ -63,7 +64,8 @@ class Problem:
         for _, var, f in self.internal:      # identical at both time levels during a step
             fields[var.name] = previous_fields[var.name] = f
         self.state = State(fields=fields, previous_fields=previous_fields, quantities=model.quantities,
-                           tests=tests, measures=self.measures)
+                           tests=tests, measures=self.measures, history=self._history(previous_fields))
+        self._stepwise = self._stepwise_state(fields, previous_fields, tests)
         # time-dependent values: one constant per condition, updated by set_time
         self._values: list[tuple[Any, Callable[[float], float]]] = []
         self.residual = self._add_natural_conditions(self._phase_terms())
@@ -76,6 +78,10 @@ class Problem:
         self.solver = self._make_solver(solver_options)
         self._w_older = None          # the state before the previous one (for extrapolation)
         self._dt_prev: float | None = None
+        if self.w_older is not None:  # BDF2's first step is backward Euler (b = 0): any finite state
+            self.w_older.x.array[:] = self.w_prev.x.array
+        # the displacement whose configuration the mesh is in (BDF2 on an updated geometry)
+        self._mesh_u = self.w_prev.x.array[self._mover[1]].copy() if self._mover is not None else None
         self._scale = np.zeros(self._n)   # largest norm of each field so far (error estimate)
 
     # ------------------------------------------------------------------ building
@@ -94,6 +100,12 @@ class Problem:
         dx, ds = fem.measures(domain, geometry.cell_tags, geometry.facet_tags, q)
         self.dt = fem.constant(domain, time["dt"])
         self.time = fem.constant(domain, time["start"])
+        self._step = time["dt"]      # Δt of the current step [s] (self.dt holds Δt_eff under BDF2)
+        # a multistep scheme's previous level a·w_n + b·w_{n−1} and the true Δt for the
+        # internal variables' updates (see set_time); None for backward Euler
+        multistep = time.get("scheme", "backward_euler") == "bdf2"
+        self._weights = (fem.constant(domain, 1.0), fem.constant(domain, 0.0)) if multistep else None
+        self._step_dt = fem.constant(domain, time["dt"]) if multistep else None
         self.measures = Measures(domain, dx, ds, self.dt, self.time, ufl.SpatialCoordinate(domain),
                                  ufl.FacetNormal(domain), domain.geometry.dim, geometry.regions)
 
@@ -102,10 +114,30 @@ class Problem:
         fields at both time levels and the test functions, by field name."""
         self.W = fem.mixed_space(self.geometry.mesh, self.model.fields)
         self.w, self.w_prev = fem.function(self.W, "state"), fem.function(self.W, "previous")
+        self.w_older = fem.function(self.W, "older") if self._weights is not None else None
         names = [f.name for f in self.model.fields]
         current, previous = fem.split(self.w, self._n), fem.split(self.w_prev, self._n)
+        self._older_fields = dict(zip(names, fem.split(self.w_older, self._n))) \
+            if self.w_older is not None else None
         tests = fem.split(ufl.TestFunction(self.W), self._n)
         return dict(zip(names, current)), dict(zip(names, previous)), dict(zip(names, tests))
+
+    def _history(self, previous_fields: dict):
+        """The State's ``history`` (older fields, weights) under BDF2, else None; internal
+        variables are the same object at every level."""
+        if self._weights is None:
+            return None
+        internal = {var.name for _, var, _ in self.internal}
+        older = dict(self._older_fields, **{n: previous_fields[n] for n in internal})
+        return older, self._weights
+
+    def _stepwise_state(self, fields: dict, previous_fields: dict, tests: dict) -> State:
+        """What internal variables update with: the increment from t_n to t_{n+1} over the
+        true Δt (the residual's state itself under backward Euler)."""
+        if self._weights is None:
+            return self.state
+        return State(fields=fields, previous_fields=previous_fields, quantities=self.model.quantities,
+                     tests=tests, measures=replace(self.measures, dt=self._step_dt))
 
     def _make_internal(self) -> list:
         """(phase, variable, DG function) of each internal variable the run uses, set to its
@@ -169,7 +201,7 @@ class Problem:
         updates = []
         for phase, var, f in self.internal:
             scratch = fem.function(f.function_space, var.name + "_new")
-            expr = var.update(self.state.restricted(var.requires, f"internal variable {var.name!r}"))
+            expr = var.update(self._stepwise.restricted(var.requires, f"internal variable {var.name!r}"))
             updates.append((fem.Interpolator(scratch, expr), scratch, f))
         return updates
 
@@ -182,16 +214,71 @@ class Problem:
         return fem.MeshMover(self.geometry.mesh, V_u), self._sub_dofs[i]
 
     def _make_solver(self, solver_options: dict):
-        """The Newton solver of the ``[solver]`` table with the PETSc ``solver_options``."""
+        """The Newton solver of the ``[solver]`` table with the PETSc ``solver_options``; a block
+        preset (:data:`~poroframe.fem.solvers.BLOCK`) solves the system with the phases' row
+        combinations and preconditioner terms, in scaled unknowns, with an inexact Krylov
+        tolerance."""
         s = self.model.scenario.solver
-        reuse = fem.Reuse(REUSE[s["preset"]], s["max_linear_iterations"], s["refactor_newton"],
+        cells = self.comm.allreduce(self.geometry.mesh.topology.index_map(self.geometry.mesh.topology.dim).size_local)
+        self.preset = resolve(s["preset"], cells)
+        reuse = fem.Reuse(REUSE[self.preset], s["max_linear_iterations"], s["refactor_newton"],
                           s["refactor_dt_ratio"])
         splits = self._splits() if solver_options.get("pc_type") == "fieldsplit" else ()
-        return fem.NewtonSolver(self.residual, self.w, self.bcs, solver_options, self._sub_dofs,
+        F, J, P, block = self.residual, None, None, self.preset in BLOCK
+        if block:
+            F = linear.combine_rows(F, ufl.TestFunction(self.W), self.model.fields, self.measures.gdim,
+                                    self._row_combinations())
+            J, P = self._preconditioner_forms(F)
+        return fem.NewtonSolver(F, self.w, self.bcs, solver_options, self._sub_dofs,
                                 rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
                                 max_iterations=s["max_iterations"],
                                 force_iteration=s["force_iteration"], reuse=reuse,
-                                splits=splits, divergence=s["divergence"])
+                                splits=splits, divergence=s["divergence"], J=J, P=P, scaling=block,
+                                forcing=linear.ForcingTerm(s["linear_rtol"]) if block else None)
+
+    def _row_combinations(self) -> list:
+        """The selected phases' row combinations, checked: both fields present with the same
+        element, and the target fixed wherever the source is (a Dirichlet row of the source
+        is not an equation that may be added to the target's)."""
+        fields = {f.name: f for f in self.model.fields}
+        fixed: dict[str, set] = {}
+        for spec in self.model.dirichlet:
+            fixed.setdefault(spec.field, set()).add(spec.region.name)
+        combinations = []
+        for phase in self.model.phases:
+            for c in phase.row_combinations:
+                who = f"phase {phase.name!r}: row combination {c.target} += {c.factor:g}·{c.source}"
+                missing = [n for n in (c.source, c.target) if n not in fields]
+                if missing:
+                    raise PluginError(f"{who}: no field {missing[0]!r} in this run")
+                a, b = fields[c.source], fields[c.target]
+                if (a.shape, a.degree, a.family) != (b.shape, b.degree, b.family):
+                    raise PluginError(f"{who}: the two fields need the same element "
+                                      f"({a.family} {a.degree} and {b.family} {b.degree})")
+                alone = sorted(fixed.get(c.source, set()) - fixed.get(c.target, set()))
+                if alone:
+                    raise PluginError(f"{who}: {c.source!r} is fixed on {', '.join(map(repr, alone))} where "
+                                      f"{c.target!r} is not; fix both there, or use another [solver] preset "
+                                      "(direct, lagged, chord)")
+                combinations.append(c)
+        return combinations
+
+    def _preconditioner_forms(self, F):
+        """(J, P): the Jacobian of ``F`` and the preconditioning form J + the phases'
+        preconditioner terms (a term may build None: nothing to add)."""
+        trial = ufl.TrialFunction(self.W)
+        J = ufl.derivative(F, self.w, trial)
+        names = [f.name for f in self.model.fields]
+        state = self.state.with_trials(dict(zip(names, fem.split(trial, self._n))))
+        P = J
+        for phase in self.model.phases:
+            for term in phase.preconditioner_terms:
+                who = f"a preconditioner term of equation {term.equation!r} in phase {phase.name!r}"
+                present = tuple(n for n in term.optional if n in self.model.quantities)
+                form = term.build(state.restricted(term.requires + present, who))
+                if form is not None:
+                    P = P + form
+        return J, P
 
     def _splits(self) -> tuple:
         """Fieldsplit blocks: ``u`` = the vector fields (with the node coordinates of their
@@ -238,9 +325,17 @@ class Problem:
         return self._collapsed[self.model.field_index(name)]
 
     # ------------------------------------------------------------------ stepping
-    def set_time(self, t: float, dt: float) -> None:
+    def set_time(self, t: float, dt: float, history: tuple[float, float, float] | None = None) -> None:
+        """The step ending at ``t`` [s] of length ``dt`` [s]; ``history`` = (Δt_eff [s], a, b)
+        of a multistep scheme: the residual's Δt is Δt_eff and its previous level
+        a·w_n + b·w_{n−1} (None: backward Euler, (Δt, 1, 0))."""
+        dt_eff, a, b = history if history is not None else (dt, 1.0, 0.0)
         self.time.value = t
-        self.dt.value = dt
+        self.dt.value = dt_eff
+        self._step = dt
+        if self._weights is not None:
+            self._step_dt.value = dt
+            self._weights[0].value, self._weights[1].value = a, b
         for constant, value in self._values:
             constant.value = value(t)
 
@@ -248,7 +343,7 @@ class Problem:
         """Set the initial guess of the step of length ``dt`` [s] and keep the linear
         extrapolation w_n + Δt/Δt_prev·(w_n − w_{n−1}) of the previous steps for the error
         estimate; the guess is that extrapolation if ``linear``, else w_n."""
-        self.solver.set_dt(dt)
+        self.solver.set_dt(float(self.dt.value))    # what the Jacobian depends on (Δt_eff under BDF2)
         if self._w_older is None:
             self._predicted = None
             self.w.x.array[:] = self.w_prev.x.array
@@ -256,6 +351,22 @@ class Problem:
         r = dt / self._dt_prev
         self._predicted = self.w_prev.x.array + r * (self.w_prev.x.array - self._w_older)
         self.w.x.array[:] = self._predicted if linear else self.w_prev.x.array
+        if self._mover is not None and self._weights is not None and float(self._weights[1].value) != 0.0:
+            # a BDF2 step on an updated geometry is solved on the mesh extrapolated to t_{n+1}
+            # (the mesh of t_n would be a first-order lag of the geometry; its BE steps keep it)
+            self._place_mesh(self._predicted[self._mover[1]])
+
+    def _place_mesh(self, displacement: np.ndarray) -> None:
+        """Move the mesh to the configuration of ``displacement`` (values at the displacement
+        dofs); it is at that of ``self._mesh_u`` (multistep schemes on an updated geometry)."""
+        mover, _ = self._mover
+        mover.move(displacement, self._mesh_u)
+        self._mesh_u = displacement.copy()
+
+    @property
+    def previous_dt(self) -> float | None:
+        """Δt [s] of the last accepted step, None before the first (no older state yet)."""
+        return self._dt_prev if self._w_older is not None else None
 
     def error_estimate(self) -> float | None:
         """max over fields of |w_i − w_pred_i| / max_run |w_i| (None on the first step)."""
@@ -274,6 +385,8 @@ class Problem:
     def restore(self) -> None:
         """Undo a failed or rejected step: back to the last accepted state."""
         self.w.x.array[:] = self.w_prev.x.array
+        if self._mover is not None and self._weights is not None:
+            self._place_mesh(self.w_prev.x.array[self._mover[1]])
         self.solver.refresh()
 
     def solve(self, step: int, t: float):
@@ -296,11 +409,15 @@ class Problem:
         for interpolate, scratch, target in self._updates:
             interpolate()
             target.x.array[:] = scratch.x.array
-        if self._mover is not None:
+        if self._mover is not None and self._weights is not None:
+            self._place_mesh(self.w.x.array[self._mover[1]])
+        elif self._mover is not None:
             mover, dofs = self._mover
             mover.move(self.w.x.array[dofs], self.w_prev.x.array[dofs])
         self._w_older = self.w_prev.x.array.copy()
-        self._dt_prev = float(self.dt.value)
+        if self.w_older is not None:
+            self.w_older.x.array[:] = self.w_prev.x.array
+        self._dt_prev = self._step
         self.w_prev.x.array[:] = self.w.x.array
 
     # ------------------------------------------------------------------ checkpoints
@@ -339,6 +456,10 @@ class Problem:
             read(g, var.name)
         self.w.x.array[:] = self.w_prev.x.array
         self._w_older = arrays[1] if scalars["older"] else None
+        if self.w_older is not None:
+            self.w_older.x.array[:] = arrays[-1]
+        if self._mover is not None:   # the checkpoint's mesh is that of the last accepted step
+            self._mesh_u = self.w_prev.x.array[self._mover[1]].copy()
         self._dt_prev = scalars["dt_prev"]
         self._scale = np.asarray(scalars["error_scale"], dtype=float)
         self.solver.restore_convergence_reference(scalars["convergence_reference"])

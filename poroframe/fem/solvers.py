@@ -12,15 +12,23 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
 ``chord``      the Jacobian and its factorisation are both kept (the chord / modified Newton
                method): each iteration costs one residual and one triangular solve; Newton converges
                linearly, and the Jacobian is rebuilt under the same rules as ``lagged``.
-``fieldsplit`` a block preconditioner for FGMRES on the displacement block ``u`` (the vector
-               fields) and the pressure block ``p`` (the scalar fields): full Schur-complement
-               factorisation, with inner GMRES solves of ``u`` preconditioned by smoothed-aggregation
-               AMG (GAMG) with the rigid-body near-nullspace, and of the Schur complement
-               preconditioned by BoomerAMG on A_pp − A_pu diag(A_uu)⁻¹ A_up (``selfp``). No
-               factorisation: memory grows linearly with the mesh, the choice for big meshes and
-               many ranks. (Cheaper variants — upper factorisation, preonly inner solves — did not
-               converge on the phalanx, whose pressure blocks differ from the displacement block by
-               15 orders of magnitude in SI units.)
+``fieldsplit`` no factorisation: memory grows linearly with the mesh, the choice for big meshes
+               and many ranks. FGMRES on the block system with a multiplicative (block
+               lower-triangular) fieldsplit preconditioner: one smoothed-aggregation AMG V-cycle
+               (GAMG, block size = space dimension, rigid-body near-nullspace, Chebyshev(4) +
+               Jacobi smoothing) on the displacement block ``u`` (the vector fields), one
+               BoomerAMG V-cycle (HMIS, ext+i) on the pressure block ``p`` (the scalar fields
+               together). The linear system is built for it (see :mod:`poroframe.fem.linear`):
+               the phases' row combinations (the p_l row becomes the interstitial-fluid
+               balance, whose block is not indefinite), the preconditioning matrix P = J + the
+               phases' preconditioner terms (the fixed-stress mass), and a constant per-block
+               diagonal scaling, so that Krylov tolerances weigh every block alike. Inexact
+               Newton: the Krylov tolerance follows the block residual (Eisenstat–Walker, choice
+               2, between 1e-10 and ``linear_rtol_max``); the AMG hierarchies are kept across
+               iterations and steps and rebuilt under the ``lagged`` rules.
+``auto``       ``chord`` on a mesh of fewer than :data:`AUTO_CELLS` cells, ``fieldsplit`` on bigger
+               ones (the crossover measured in benchmarks/results/solver_scalability.md); the
+               preset used is recorded in run.json.
 =============  ====================================================================================
 
 Whatever the preset, a failed solve with a kept preconditioner (or a diverging chord iteration)
@@ -33,14 +41,29 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 PRESETS = ("direct", "lagged", "chord", "fieldsplit")
+AUTO = "auto"
+AUTO_CELLS = 10_000   # cells from which ``auto`` takes fieldsplit (benchmarks/results/solver_scalability.md)
 
 # how the Newton solver keeps its preconditioner (see fem.Reuse)
 REUSE = {"direct": "none", "lagged": "preconditioner", "chord": "jacobian", "fieldsplit": "preconditioner"}
 
+# the presets whose linear system is built for a block preconditioner: row combinations,
+# preconditioner terms, block scaling and an inexact (Eisenstat–Walker) Krylov tolerance
+BLOCK = frozenset({"fieldsplit"})
 
-def petsc_options(solver: Mapping[str, Any], overrides: Mapping[str, Any] = {}) -> dict:
-    """PETSc options (without prefix) of the validated ``[solver]`` table, then ``overrides``."""
-    preset = solver["preset"]
+
+def resolve(preset: str, cells: int | None) -> str:
+    """The preset a run on a mesh of ``cells`` cells uses (``auto`` decided by the mesh size;
+    None: not known yet, fieldsplit's options stand for auto's)."""
+    if preset != AUTO:
+        return preset
+    return "chord" if cells is not None and cells < AUTO_CELLS else "fieldsplit"
+
+
+def petsc_options(solver: Mapping[str, Any], overrides: Mapping[str, Any] = {}, cells: int | None = None) -> dict:
+    """PETSc options (without prefix) of the validated ``[solver]`` table on a mesh of ``cells``
+    cells, then ``overrides``."""
+    preset = resolve(solver["preset"], cells)
     if preset not in _LINEAR:  # validated by the scenario; here for a caller that builds the table itself
         raise ValueError(f"unknown solver preset {preset!r}; allowed: {', '.join(PRESETS)}")
     options: dict[str, Any] = {
@@ -73,15 +96,22 @@ def _lagged(solver: Mapping[str, Any]) -> dict:
 
 
 def _fieldsplit(solver: Mapping[str, Any]) -> dict:
-    """FGMRES with the full Schur-complement block preconditioner (see the module docstring)."""
+    """FGMRES with one multiplicative fieldsplit sweep u | p, one AMG V-cycle per block (see the
+    module docstring; benchmarks/results/solver_research.md for the measurements behind it)."""
     return {
-        "ksp_type": "fgmres", **_krylov(solver),
-        "pc_type": "fieldsplit", "pc_fieldsplit_type": "schur",
-        "pc_fieldsplit_schur_fact_type": "full", "pc_fieldsplit_schur_precondition": "selfp",
-        "fieldsplit_u_ksp_type": "gmres", "fieldsplit_u_ksp_rtol": 1e-6,
-        "fieldsplit_u_pc_type": "gamg", "fieldsplit_u_pc_gamg_threshold": 0.02,
-        "fieldsplit_p_ksp_type": "gmres", "fieldsplit_p_ksp_rtol": 1e-6,
-        "fieldsplit_p_pc_type": "hypre", "fieldsplit_p_pc_hypre_type": "boomeramg",
+        "ksp_type": "fgmres", **_krylov(solver), "ksp_norm_type": "unpreconditioned",
+        "ksp_max_it": 300, "ksp_gmres_restart": 100,
+        "pc_type": "fieldsplit", "pc_fieldsplit_type": "multiplicative",
+        "fieldsplit_u_ksp_type": "preonly", "fieldsplit_u_pc_type": "gamg",
+        "fieldsplit_u_pc_gamg_type": "agg", "fieldsplit_u_pc_gamg_threshold": 0.02,
+        "fieldsplit_u_pc_gamg_aggressive_coarsening": 1,
+        "fieldsplit_u_mg_levels_ksp_type": "chebyshev", "fieldsplit_u_mg_levels_pc_type": "jacobi",
+        "fieldsplit_u_mg_levels_ksp_max_it": 4, "fieldsplit_u_mg_levels_ksp_chebyshev_esteig_steps": 10,
+        "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
+        "fieldsplit_p_pc_hypre_type": "boomeramg", "fieldsplit_p_pc_hypre_boomeramg_coarsen_type": "HMIS",
+        "fieldsplit_p_pc_hypre_boomeramg_interp_type": "ext+i",
+        "fieldsplit_p_pc_hypre_boomeramg_strong_threshold": 0.25,
+        "fieldsplit_p_pc_hypre_boomeramg_P_max": 4, "fieldsplit_p_pc_hypre_boomeramg_agg_nl": 0,
     }
 
 

@@ -79,3 +79,47 @@ def test_presets_on_two_ranks(tmp_path, direct, preset):
     for name in ("p_l_bottom", "p_b_bottom", "u_top"):
         scale = np.max(np.abs(ref[name]))
         assert np.max(np.abs(probes[name] - ref[name])) <= 1e-6 * scale, name
+
+
+PHALANX = SCENARIOS / "phalanx_set1.toml"
+SMALL_PHALANX = ["geometry.size_probe=1.0e-3", "geometry.size_inlet=2.0e-3", "geometry.size_far=3.0e-3",
+                 "output.every=0", "output.plot=false", "time.end=8.0"]
+
+
+def test_fieldsplit_on_the_phalanx_reaches_the_chord_solution(tmp_path):
+    """The block preset on the phalanx (the case the former fieldsplit preset could not solve:
+    the blood flux made the p_l block indefinite): same probes as chord to the Newton
+    tolerance, a bounded Krylov count, and the preset recorded in run.json."""
+    _, ref = run_inprocess(PHALANX, tmp_path / "c", SMALL_PHALANX + ['solver.preset="chord"'])
+    info, probes = run_inprocess(PHALANX, tmp_path / "f", SMALL_PHALANX + ['solver.preset="fieldsplit"'])
+    assert info["status"] == "completed" and info["solver_preset"] == "fieldsplit"
+    for name in ("ldf_pct", "u_probe", "eps_b_ldf"):
+        ok = np.isfinite(ref[name])
+        scale = np.max(np.abs(ref[name][ok]))
+        assert np.max(np.abs(probes[name][ok] - ref[name][ok])) <= 1e-5 * scale, name
+    s = info["statistics"]
+    assert s["linear_iterations"] / s["newton_iterations"] < 40
+    assert s["factorisations"] < s["newton_iterations"] / 2       # hierarchies kept
+
+
+def test_auto_takes_chord_on_small_meshes_and_fieldsplit_on_big_ones():
+    from poroframe.fem.solvers import AUTO_CELLS, petsc_options, resolve
+
+    assert resolve("auto", AUTO_CELLS - 1) == "chord" and resolve("auto", AUTO_CELLS) == "fieldsplit"
+    assert resolve("direct", 10**9) == "direct"
+    base = {"preset": "auto", "line_search": "basic", "max_iterations": 10, "linear_solver": "mumps",
+            "linear_rtol": 1e-8}
+    assert petsc_options(base, cells=100)["ksp_type"] == "preonly"
+    assert petsc_options(base, cells=10**6)["pc_type"] == "fieldsplit"
+
+
+def test_a_row_combination_with_a_lone_dirichlet_source_is_refused(tmp_path):
+    """p_b fixed on a face where p_l is not: adding the blood equation to the p_l row there would
+    add the blood's reaction flux; the block preset refuses with the phase, rows and region."""
+    from poroframe.errors import PluginError
+
+    sets = SHORT + ['solver.preset="fieldsplit"', 'boundary.bottom.p_b=0.0']
+    with pytest.raises(PluginError) as e:
+        run_inprocess(COLUMN, tmp_path / "r", sets)
+    message = str(e.value)
+    assert "vascular" in message and "'p_b' is fixed on 'bottom'" in message and "chord" in message

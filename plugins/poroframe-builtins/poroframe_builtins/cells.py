@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import ufl
 
-from poroframe.core import (Field, Initial, LawSlot, Output, Parameter, Phase, PhaseType, StateQuantity, Term,
-                            hookimpl)
+from poroframe.core import (Field, Initial, LawSlot, Output, Parameter, Phase, PhaseType, RowCombination,
+                            StateQuantity, Term, hookimpl)
 
 from poroframe_builtins.laws import arctan_saturation
 from poroframe_builtins.laws.contracts import SATURATION_LAW, SaturationLaw
@@ -72,7 +72,8 @@ def build(parameters, laws) -> Phase:
     Overrides (declared): ``interstitium.solid_pressure`` p_s = p_l − S_c·p_lc,
     ``interstitium.solid_pressure_increment`` Δp_s = Δp_l − C_state·Δp_lc,
     ``interstitium.cell_saturation`` S_c, and the initial p_l. Initial state from S_c0:
-    p_lc0 = inverse(S_c0), p_l0 = S_c0·p_lc0, so that p_s0 = 0. Outputs ``S_c``,
+    p_lc0 = inverse(S_c0), p_l0 = S_c0·p_lc0, so that p_s0 = 0. For the block solver presets
+    (linear system only): the row combination p_l −= p_lc. Outputs ``S_c``,
     ``p_c`` = p_l − p_lc, ``q_c``.
     """
     saturation_law = laws["saturation_law"]
@@ -107,6 +108,8 @@ def build(parameters, laws) -> Phase:
         initial=(Initial("p_lc", plc0), Initial("p_l", s0 * plc0, overrides=True)),
         outputs=OUTPUTS,
         parameters=parameters,
+        row_combinations=(RowCombination("p_lc", "p_l", -1.0, "the cell flux leaves the p_l row "
+                                         "(mixture − cells) for the block solver presets"),),
     )
 
 

@@ -1,0 +1,161 @@
+"""The scalable solver (issue 17): Krylov iterations against the mesh and the ranks, weak scaling
+on 1–2 ranks, and the published refined mesh's full Set1 protocol.
+
+    bin/fenicsx python3 -m benchmarks.solver_scalability iterations [--end 10]
+    bin/fenicsx python3 -m benchmarks.solver_scalability protocol [--ranks 2] [--set KEY=VALUE ...]
+
+``iterations``: phalanx Set1 with the ``fieldsplit`` preset over the first ``--end`` seconds
+(Δt = 1 s: the inlet ramp and the start of the stabilised state) on generated meshes (all three
+sizes times s = 1, 0.6, 0.45, 0.3: 1.7k to 42k cells) and the published refined mesh, on 1 and 2
+ranks: Newton and Krylov iterations, Krylov iterations per Newton iteration, seconds per step,
+peak memory per rank. Weak scaling: s = 0.6 on 1 rank against s = 0.45 (2.1× the unknowns) on 2.
+Writes ``solver_iterations.{csv,md}``.
+
+``protocol``: the full 855 s protocol on the refined mesh with the fieldsplit preset (plus the
+``--set`` overrides: e.g. the time scheme and step control), on ``--ranks`` ranks; writes
+``solver_protocol.{csv,md}`` (wall time, peak memory per rank, steps, iterations) and keeps its
+probes as ``solver_protocol_probes.csv`` (small) for the comparison with other runs.
+
+Completed runs in ``--work`` are reused unless ``--fresh``. Wall times mean something only on an
+otherwise idle machine: run one benchmark at a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = Path(__file__).parent / "results"
+SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
+REFINED = ROOT / "data" / "meshes" / "phalanx_refined.msh"
+SIZES = {"size_probe": 0.5e-3, "size_inlet": 1.0e-3, "size_far": 1.5e-3}   # phalanx_set1.toml
+QUIET = ["output.every=0", "output.plot=false", "checkpoint.every_steps=0"]
+
+
+def mesh_sets(mesh: str) -> list[str]:
+    """``--set`` values of a mesh: "s=0.45" scales the generated sizes, "refined" reads the .msh."""
+    if mesh == "refined":
+        return [f'geometry.mesh_file="{REFINED}"']
+    s = float(mesh.split("=")[1])
+    return [f"geometry.{k}={v * s!r}" for k, v in SIZES.items()]
+
+
+def run(out: Path, sets: list[str], ranks: int, fresh: bool) -> dict:
+    """run.json of a phalanx Set1 run (reused if completed)."""
+    info_path = out / "run.json"
+    if not fresh and info_path.exists() and json.loads(info_path.read_text())["status"] == "completed":
+        return json.loads(info_path.read_text())
+    if out.exists():
+        shutil.rmtree(out)
+    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(SCENARIO), "--quiet", "--out", str(out)]
+    for s in QUIET + sets:
+        cmd += ["--set", s]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        print(proc.stderr[-3000:], file=sys.stderr)
+    return json.loads(info_path.read_text())
+
+
+def row(label: str, ranks: int, info: dict) -> dict:
+    s = info["statistics"]
+    steps, newton = max(1, s["steps"]), max(1, s["newton_iterations"])
+    return {"mesh": label, "ranks": ranks, "cells": info.get("cells"), "unknowns": info.get("dofs"),
+            "preset": info.get("solver_preset"), "status": info["status"], "steps": s["steps"],
+            "newton": s["newton_iterations"], "krylov": s["linear_iterations"],
+            "krylov_per_newton": s["linear_iterations"] / newton, "newton_per_step": s["newton_iterations"] / steps,
+            "pc_builds": s["factorisations"], "step_s": s["wall_time_s"] / steps, "wall_s": s["wall_time_s"],
+            "peak_memory_mb": s.get("peak_memory_mb"), **{f"{k}_s": v for k, v in s.get("profile_s", {}).items()}}
+
+
+def iterations(args) -> list[dict]:
+    meshes = ["s=1", "s=0.6", "s=0.45", "s=0.3", "refined"]
+    plan = [(m, 1) for m in meshes] + [(m, 2) for m in ("s=0.6", "s=0.45", "refined")]
+    rows = []
+    for mesh, ranks in plan:
+        sets = mesh_sets(mesh) + [f"time.end={args.end}", "time.dt=1.0", 'solver.preset="fieldsplit"']
+        info = run(Path(args.work) / f"it_{mesh}_r{ranks}", sets, ranks, args.fresh)
+        rows.append(row(mesh, ranks, info))
+        print(json.dumps(rows[-1]), flush=True)
+    write(rows, "solver_iterations", iterations_table(rows) + f"\nMachine: {args.machine}.\n")
+    return rows
+
+
+def iterations_table(rows: list[dict]) -> str:
+    lines = ["| mesh | ranks | cells | unknowns | Newton/step | Krylov/Newton | PC builds | s/step | "
+             "peak memory per rank [MB] |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['mesh']} | {r['ranks']} | {r['cells']} | {r['unknowns']} | {r['newton_per_step']:.2f} | "
+                     f"{r['krylov_per_newton']:.1f} | {r['pc_builds']} | {r['step_s']:.2f} | "
+                     f"{r['peak_memory_mb']:.0f} |")
+    ones = [r for r in rows if r["ranks"] == 1]
+    k = [r["krylov_per_newton"] for r in ones]
+    lines.append("")
+    lines.append(f"Krylov iterations per Newton iteration on 1 rank: {min(k):.1f} to {max(k):.1f} over "
+                 f"{min(r['cells'] for r in ones)} to {max(r['cells'] for r in ones)} cells "
+                 f"(spread {100 * (max(k) - min(k)) / min(k):.0f} % of the smallest).")
+    weak = {(r["mesh"], r["ranks"]): r for r in rows}
+    a, b = weak.get(("s=0.6", 1)), weak.get(("s=0.45", 2))
+    if a and b:
+        lines.append(f"Weak scaling (measured): s = 0.6 on 1 rank, {a['unknowns']} unknowns, {a['step_s']:.2f} s/step; "
+                     f"s = 0.45 on 2 ranks, {b['unknowns'] / 2:.0f} unknowns per rank, {b['step_s']:.2f} s/step: "
+                     f"efficiency {a['step_s'] / b['step_s'] * (b['unknowns'] / 2) / a['unknowns']:.2f} "
+                     "(time per unknown per rank).")
+    return "\n".join(lines) + "\n"
+
+
+def protocol(args) -> dict:
+    out = Path(args.work) / f"protocol_r{args.ranks}"
+    sets = mesh_sets("refined") + ['solver.preset="fieldsplit"'] + list(args.set)
+    info = run(out, sets, args.ranks, args.fresh)
+    r = row("refined", args.ranks, info)
+    r["overrides"] = " ".join(args.set)
+    write([r], "solver_protocol", protocol_table(r) + f"\nMachine: {args.machine}.\n")
+    shutil.copy(out / "probes.csv", RESULTS / "solver_protocol_probes.csv")
+    print(json.dumps(r), flush=True)
+    return r
+
+
+def protocol_table(r: dict) -> str:
+    return ("| mesh | ranks | unknowns | overrides | status | steps | Newton | Krylov | wall [s] | "
+            "peak memory per rank [MB] |\n|---|---|---|---|---|---|---|---|---|---|\n"
+            f"| {r['mesh']} | {r['ranks']} | {r['unknowns']} | {r['overrides'] or '—'} | {r['status']} | {r['steps']} | "
+            f"{r['newton']} | {r['krylov']} | {r['wall_s']:.0f} | {r['peak_memory_mb']:.0f} |\n")
+
+
+def write(rows: list[dict], name: str, markdown: str) -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(RESULTS / f"{name}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    (RESULTS / f"{name}.md").write_text(markdown)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    a = sub.add_parser("iterations")
+    a.add_argument("--end", type=float, default=10.0)
+    p = sub.add_parser("protocol")
+    p.add_argument("--ranks", type=int, default=2)
+    p.add_argument("--set", action="append", default=[])
+    for q in (a, p):
+        q.add_argument("--work", default="/tmp/poroframe-solver")
+        q.add_argument("--fresh", action="store_true")
+        q.add_argument("--machine", default="this 2-core machine, nothing else running",
+                       help="how the machine was used while measuring (written under the table)")
+    args = parser.parse_args(argv)
+    return iterations(args) if args.what == "iterations" else protocol(args)
+
+
+if __name__ == "__main__":
+    main()
