@@ -51,13 +51,24 @@ TIME = (
     Parameter("predictor", "-", "previous", "initial guess of each step: the previous solution, "
               "or its linear extrapolation from the two previous steps", str,
               choices=("previous", "linear")),
+    Parameter("scheme", "-", "backward_euler", "time scheme (see poroframe.run.schemes): backward "
+              "Euler (first order, the reference) or variable-step BDF2 (second order; its first "
+              "step is backward Euler)", str, choices=("backward_euler", "bdf2")),
+    Parameter("error_probe", "-", "", "if set (adaptive only): the probe whose local error sets Δt, "
+              "estimated as the difference between its value at the solved step and its polynomial "
+              "extrapolation from the accepted steps (Milne's device), instead of error_tolerance", str),
+    Parameter("probe_tolerance", "the probe's unit", 0.0, "target local error of error_probe per "
+              "step, in the unit probes.csv reports it in (% for a relative probe); a step with twice "
+              "this error is redone (the error at the end may be several times larger: see "
+              "poroframe.run.stepping)", float, 0.0, None),
 )
 SOLVER = (
-    Parameter("preset", "-", "chord", "linear-solver stack of each Newton iteration (see "
+    Parameter("preset", "-", "auto", "linear-solver stack of each Newton iteration (see "
               "poroframe.fem.solvers): direct = new LU every iteration (the published solver); lagged = "
               "GMRES preconditioned by a kept LU; chord = kept Jacobian and LU; fieldsplit = "
-              "block AMG preconditioner without factorisation", str,
-              choices=("direct", "lagged", "chord", "fieldsplit")),
+              "block AMG preconditioner without factorisation (memory linear in the mesh); auto = "
+              "chord on small meshes, fieldsplit on big ones (the size chosen by measurement)", str,
+              choices=("auto", "direct", "lagged", "chord", "fieldsplit")),
     Parameter("linear_rtol", "-", 1e-8, "relative tolerance of the Krylov solves (lagged, "
               "fieldsplit)", float, 0.0, 1.0, open_minimum=True, open_maximum=True),
     Parameter("max_linear_iterations", "-", 30, "a kept preconditioner is rebuilt after a linear "
@@ -80,8 +91,10 @@ SOLVER = (
     Parameter("force_iteration", "-", True, "take at least one Newton iteration per step "
               "(snes_force_iteration), so a tiny residual is never taken as converged", bool),
     Parameter("max_iterations", "-", 30, "maximum Newton iterations per step (the chord method converges linearly)", int, 1, 1000),
-    Parameter("line_search", "-", "basic", "SNES line search (basic = full Newton steps)", str,
-              choices=("basic", "bt", "l2", "cp")),
+    Parameter("line_search", "-", "basic", "SNES line search (basic = full Newton steps; bt = "
+              "backtracking, l2 = secant on the residual norm; not cp, which assumes the residual "
+              "is the gradient of an objective and stopped a step after one iteration 4 % off)", str,
+              choices=("basic", "bt", "l2")),
     Parameter("linear_solver", "-", "mumps", "direct solver for each Newton correction", str,
               choices=("mumps", "superlu_dist", "petsc")),
 )
@@ -447,7 +460,38 @@ def _time(raw: Mapping, blame: _Blame) -> Mapping[str, Any]:
     if time["dt"] > time["end"] - time["start"]:
         raise ScenarioError(blame("time.dt"), "time.dt",
                             f"dt ({time['dt']:g} s) is longer than the simulated interval")
+    _check_probe_control(time, blame)
     return time
+
+
+def _check_probe_control(time: Mapping[str, Any], blame: _Blame) -> None:
+    """error_probe needs adaptive steps and a positive probe_tolerance, and replaces error_tolerance."""
+    if time["error_probe"] and not time["adaptive"]:
+        raise ScenarioError(blame("time.error_probe"), "time.error_probe",
+                            "probe error control adapts Δt: set time.adaptive = true (or remove error_probe)")
+    if time["error_probe"] and time["probe_tolerance"] <= 0:
+        raise ScenarioError(blame("time.probe_tolerance"), "time.probe_tolerance",
+                            f"error_probe = {time['error_probe']!r} needs a probe_tolerance > 0 "
+                            "(in the probe's unit)")
+    if time["probe_tolerance"] > 0 and not time["error_probe"]:
+        raise ScenarioError(blame("time.probe_tolerance"), "time.probe_tolerance",
+                            "a probe_tolerance needs time.error_probe = the name of a probe")
+    if time["error_probe"] and time["error_tolerance"] > 0:
+        raise ScenarioError(blame("time.error_tolerance"), "time.error_tolerance",
+                            "set either error_tolerance (field estimate) or error_probe (probe estimate), "
+                            "not both")
+
+
+def _check_error_probe(time: Mapping[str, Any], probes, blame: _Blame) -> None:
+    names = [p.name for p in probes]
+    if time["error_probe"] and time["error_probe"] not in names:
+        raise ScenarioError(blame("time.error_probe"), "time.error_probe",
+                            f"no probe {time['error_probe']!r}; the scenario's probes: "
+                            f"{', '.join(names) or 'none'}{did_you_mean(time['error_probe'], names)}")
+    if any(p.accumulate for p in probes if p.name == time["error_probe"]):
+        raise ScenarioError(blame("time.error_probe"), "time.error_probe",
+                            f"probe {time['error_probe']!r} is accumulated (a time integral); the error "
+                            "control needs an instantaneous probe")
 
 
 def _solver(raw: Mapping, blame: _Blame) -> tuple[Mapping[str, Any], Mapping[str, Any]]:
@@ -540,6 +584,7 @@ def parse(raw: dict, source: str, registry: Registry, overridden: Sequence[str] 
     time = _time(raw, blame)
     solver, petsc = _solver(raw, blame)
     probes = _probes(raw, blame)
+    _check_error_probe(time, probes, blame)
     output = _output(raw, time, blame, probes, registry)
     checkpoint = validate_table(CHECKPOINT, _table(raw, "checkpoint", blame), blame("checkpoint"),
                                 "checkpoint")

@@ -69,7 +69,9 @@ def _check_requirements(phases: Sequence[Phase], resolved: Mapping[str, Provided
             if name not in resolved:
                 hint = ""
                 if known_providers and known_providers.get(name):
-                    hint = f" (provided by phase {', '.join(sorted(known_providers[name]))})"
+                    names = sorted(known_providers[name])
+                    hint = (f" (provided by phase {', '.join(names)}): add "
+                            f"{' or '.join(f'[phases.{n}]' for n in names)} to the scenario")
                 problems.append(f"{who} requires state quantity {name!r}, which no selected phase "
                                 f"provides{hint}")
     if problems:
@@ -83,7 +85,8 @@ def _check_cycles(resolved: Mapping[str, Provided]) -> None:
 
     def visit(name: str, path: list[str]) -> None:
         colour[name] = GREY
-        for dep in resolved[name].quantity.requires:
+        quantity = resolved[name].quantity
+        for dep in quantity.requires + tuple(n for n in quantity.optional if n in resolved):
             if colour[dep] == GREY:
                 cycle = path[path.index(dep):] + [dep] if dep in path else [name, dep]
                 chain = " -> ".join(f"{n} ({resolved[n].phase})" for n in cycle)
@@ -121,6 +124,9 @@ def resolve_quantities(phases: Sequence[Phase], known_providers: Mapping[str, It
 resolve_laws = resolve_quantities   # the former name
 
 
+COMBINED, OLDER = "previous (combined)", "older"   # levels of a multistep scheme's previous view
+
+
 class State:
     """A read-only view of the discrete state for the ``build`` callables of phases.
 
@@ -128,13 +134,24 @@ class State:
     ``previous`` is the same view at the previous time step; ``quantity(name)`` builds (once,
     then cached) the resolved state quantity, and is refused for names the caller did not
     declare in ``requires``.
+
+    With ``history`` = (older fields, (a, b)) — a multistep scheme such as BDF2, a and b two
+    constants — ``previous`` combines two time levels: ``previous.field(n)`` is
+    a·X_n + b·X_{n−1} and ``previous.quantity(n)`` is a·Q(w_n) + b·Q(w_{n−1}) (the quantities
+    combined, not Q of the combined fields, so that (Q − previous Q)/Δt stays a second-order
+    derivative for a Q nonlinear in the fields). A field given as the same object at both
+    levels (an internal variable) is returned as it is (a + b = 1). Without it (backward Euler)
+    ``previous`` is the previous level itself, as it always was.
     """
 
     def __init__(self, *, fields: Mapping[str, Any], previous_fields: Mapping[str, Any],
                  quantities: Mapping[str, Provided] | None = None, tests: Mapping[str, Any],
                  measures: Any, allowed: frozenset[str] | None = None, level: str = "current",
-                 cache: dict | None = None, who: str = "the core", laws: Mapping[str, Provided] | None = None):
+                 cache: dict | None = None, who: str = "the core", laws: Mapping[str, Provided] | None = None,
+                 trials: Mapping[str, Any] | None = None, history: tuple[Mapping[str, Any], tuple] | None = None):
         self._fields, self._previous_fields = fields, previous_fields
+        self._history = history
+        self._trials = trials or {}
         self._quantities = quantities if quantities is not None else (laws or {})   # laws=: former name
         self._tests, self._measures = tests, measures
         self._allowed, self._level, self._who = allowed, level, who
@@ -142,11 +159,23 @@ class State:
 
     # --- what phases use -------------------------------------------------------------
     def field(self, name: str):
+        if self._level == COMBINED:
+            return self._combine(self._get(self._previous_fields, name), self._get(self._history[0], name))
+        return self._get(self._fields, name)
+
+    def _get(self, fields: Mapping[str, Any], name: str):
         try:
-            return self._fields[name]
+            return fields[name]
         except KeyError:
             raise PluginError(f"{self._who} asked for field {name!r}; fields present: "
-                              f"{', '.join(sorted(self._fields))}") from None
+                              f"{', '.join(sorted(fields))}") from None
+
+    def _combine(self, at_previous, at_older):
+        """a·(value at t_n) + b·(value at t_{n−1}); the value itself if both are the same object."""
+        if at_previous is at_older:
+            return at_previous
+        a, b = self._history[1]
+        return a * at_previous + b * at_older
 
     def has_quantity(self, name: str) -> bool:
         """Whether state quantity ``name`` is provided in this run (for optional requirements)."""
@@ -158,9 +187,14 @@ class State:
             raise PluginError(f"{self._who} uses state quantity {name!r} without declaring it in "
                               f"'requires' (declared: {', '.join(sorted(self._allowed)) or 'none'})")
         key = (self._level, name)
+        if key not in self._cache and self._level == COMBINED:
+            self._cache[key] = self._combine(*(self._view(self._allowed, level, self._who).quantity(name)
+                                               for level in ("previous", OLDER)))
         if key not in self._cache:
             provided = self._quantities[name]
-            view = self._view(provided.quantity.requires, self._level,
+            q = provided.quantity
+            present = tuple(n for n in q.optional if n in self._quantities)
+            view = self._view(q.requires + present, self._level,
                               f"state quantity {name!r} of phase {provided.phase!r}")
             self._cache[key] = provided.quantity.build(view)
         return self._cache[key]
@@ -169,14 +203,31 @@ class State:
 
     @property
     def previous(self) -> "State":
-        if self._level == "previous":
+        if self._level != "current":
             raise PluginError(f"{self._who} asked for the state before the previous step")
+        if self._history is not None:
+            return self._view(self._allowed, COMBINED, self._who)
         return State(fields=self._previous_fields, previous_fields=self._previous_fields,
                      quantities=self._quantities, tests=self._tests, measures=self._measures,
-                     allowed=self._allowed, level="previous", cache=self._cache, who=self._who)
+                     allowed=self._allowed, level="previous", cache=self._cache, who=self._who,
+                     trials=self._trials)
 
     def test(self, name: str):
         return self._tests[name]
+
+    def trial(self, name: str):
+        """The trial function of field ``name`` (for the bilinear preconditioner terms)."""
+        try:
+            return self._trials[name]
+        except KeyError:
+            raise PluginError(f"{self._who} asked for the trial function of {name!r}; trial functions "
+                              "exist only for preconditioner terms") from None
+
+    def with_trials(self, trials: Mapping[str, Any]) -> "State":
+        """This view with the trial functions of the fields (what preconditioner terms build with)."""
+        return State(fields=self._fields, previous_fields=self._previous_fields, quantities=self._quantities,
+                     tests=self._tests, measures=self._measures, allowed=self._allowed, level=self._level,
+                     cache=self._cache, who=self._who, trials=trials, history=self._history)
 
     @property
     def measures(self):
@@ -185,10 +236,12 @@ class State:
 
     # --- what the core uses ----------------------------------------------------------
     def _view(self, requires: Iterable[str], level: str, who: str) -> "State":
-        return State(fields=self._fields if level == "current" else self._previous_fields,
-                     previous_fields=self._previous_fields, quantities=self._quantities,
-                     tests=self._tests, measures=self._measures, allowed=frozenset(requires),
-                     level=level, cache=self._cache, who=who)
+        fields = self._fields if level == "current" else (self._history[0] if level == OLDER
+                                                          else self._previous_fields)
+        return State(fields=fields, previous_fields=self._previous_fields, quantities=self._quantities,
+                     tests=self._tests, measures=self._measures,
+                     allowed=None if requires is None else frozenset(requires), level=level,
+                     cache=self._cache, who=who, trials=self._trials, history=self._history)
 
     def restricted(self, requires: Iterable[str], who: str) -> "State":
         """The view handed to one build callable: only its declared quantities."""

@@ -25,7 +25,7 @@ from poroframe.run.loop import TimeLoop
 from poroframe.run.output import ResultsDirectory, alive, check_out_dir, read_info
 from poroframe.run.probes import Accumulate, ProbeHistory, Relative, build_probes, check_regions, rate_probes
 from poroframe.run.progress import Progress
-from poroframe.run.schemes import BackwardEuler
+from poroframe.run import schemes
 from poroframe.run.signals import StopOnSignal, StopSignals
 from poroframe.run.slices import Slices, check_planes
 from poroframe.run.statistics import Statistics
@@ -36,9 +36,10 @@ __all__ = ["Accumulate", "Relative", "check", "check_petsc", "default_out", "pet
 log = logging.getLogger("poroframe")
 
 
-def petsc_options(scenario: Scenario) -> dict:
-    """PETSc options of the Newton solver: the scenario's preset, then raw pass-through."""
-    return solvers.petsc_options(scenario.solver, scenario.petsc_options)
+def petsc_options(scenario: Scenario, cells: int | None = None) -> dict:
+    """PETSc options of the Newton solver on a mesh of ``cells`` cells: the scenario's preset,
+    then raw pass-through."""
+    return solvers.petsc_options(scenario.solver, scenario.petsc_options, cells)
 
 
 def check_petsc(scenario: Scenario) -> None:
@@ -165,9 +166,12 @@ def _build(s: _Setting, parts: _Parts, signals: StopSignals, geometry: Geometry)
     model, comm, results = s.model, s.comm, s.results
     _log_start(s)
     n_cells = comm.allreduce(geometry.mesh.topology.index_map(geometry.mesh.topology.dim).size_local)
-    parts.problem = problem = Problem(model, geometry, petsc_options(s.scenario))
+    parts.problem = problem = Problem(model, geometry, petsc_options(s.scenario, n_cells))
     n_dofs = problem.W.dofmap.index_map.size_global * problem.W.dofmap.index_map_bs
-    results.info.update(cells=n_cells, dofs=n_dofs)
+    n_vertices = geometry.mesh.topology.index_map(0).size_global
+    results.info.update(cells=n_cells, vertices=n_vertices, dofs=n_dofs, solver_preset=problem.preset)
+    if geometry.facts:        # what a generator reports (sizes used; none on resume)
+        results.info["mesh"] = dict(geometry.facts)
     log.info("mesh: %d cells; %d unknowns; fields %s", n_cells, n_dofs, ", ".join(f.name for f in model.fields))
     probes = ProbeHistory(build_probes(problem, model), model.scenario.probes,
                           rate_probes(problem, model.scenario.probes), results, comm)
@@ -179,7 +183,7 @@ def _build(s: _Setting, parts: _Parts, signals: StopSignals, geometry: Geometry)
                               _manifest(s), s.statistics, comm)
     observers = [probes, parts.fields, parts.slices, s.statistics, Progress(stepper, comm, s.quiet),
                  StopOnSignal(signals, comm, s.out, writer.before_stop), writer]
-    scheme = BackwardEuler(problem, tm["predictor"] == "linear", tm["adaptive"])
+    scheme = schemes.build(problem, model)
     parts.loop = TimeLoop(problem, scheme, stepper, observers)
     return parts.loop
 

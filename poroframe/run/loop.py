@@ -79,13 +79,18 @@ class TimeLoop:
         self.problem, self.scheme, self.stepper, self.observers = problem, scheme, stepper, observers
 
     def state(self) -> dict:
-        """The time [s], the step-size control's state and every observer's, by name."""
-        return {"time": self.stepper.t, "stepper": self.stepper.state(),
+        """The time [s], the step-size control's and the scheme's state and every observer's, by name."""
+        return {"time": self.stepper.t, "stepper": self.stepper.state(), "scheme": self._scheme_state(),
                 "observers": {o.name: o.state() for o in self.observers}}
+
+    def _scheme_state(self) -> dict:
+        return self.scheme.state() if hasattr(self.scheme, "state") else {}
 
     def start(self) -> None:
         c = self.stepper.c
         self.problem.set_time(c.start, c.dt)
+        if hasattr(self.scheme, "start"):      # optional for a scheme (see schemes.BackwardEuler)
+            self.scheme.start(c.start)
         self._begin(Start(c.start, 0, None, 0.0, self.state))
 
     def resume(self, found: checkpoint.Found, read_s: float = 0.0) -> None:
@@ -95,6 +100,8 @@ class TimeLoop:
         checkpoint.load_problem(found, self.problem)
         read_s += _time.perf_counter() - load0
         self.stepper.restore(m["stepper"])
+        if hasattr(self.scheme, "restore"):
+            self.scheme.restore(m.get("scheme", {}))
         for o in self.observers:
             o.restore(m["observers"][o.name])
         self.problem.set_time(self.stepper.t, m["stepper"]["dt"])
@@ -126,7 +133,7 @@ class TimeLoop:
             log.warning("%s; retrying with dt = %g s", e, self.stepper.propose()[1])
             self.reject(self._info(t, dt, step, None, None))
             return False
-        if not self.stepper.accept(solved.result.iterations, solved.error):
+        if not self.stepper.accept(solved.result.iterations, solved.error, solved.order):
             log.info("t = %g s: error estimate %.3g > 2 x tolerance; redoing with dt = %g s",
                      t, solved.error, self.stepper.propose()[1])
             self.reject(self._info(t, dt, step, solved.result, solved.error))

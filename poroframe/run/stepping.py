@@ -6,6 +6,15 @@ Adaptive control (``[time] adaptive = true``): after an accepted step Δt is mul
 field between the solution and its linear extrapolation from the two previous steps, a
 measure of the local truncation error of backward Euler, O(Δt²)):
 Δt_new = Δt·clamp(0.9·√(tol/e), cutback, growth); a step with e > 2·tol is redone with that Δt.
+With ``error_probe`` (and ``probe_tolerance`` in the probe's unit) e is instead the local error
+of that probe per step (:class:`ProbeError`, Milne's device), O(Δt^(p+1)) for the scheme of
+order p that made the step: Δt_new = Δt·clamp(0.9·(tol/e)^(1/(p+1)), cutback, growth), and a
+step with e > 2·tol is redone. The error at the end is not bounded by tol: local errors add
+up where the probe's dynamics do not damp them (at most about the number of steps times tol);
+on Terzaghi's column, strongly damped, the probe's largest error against a time-converged
+reference was 5x tol with BDF2 and 12x with backward Euler (tests/run/test_stepping.py). A
+per-unit-step control (e·(end − start)/Δt held to tol) would bound that sum but took 2-40x
+more steps there, the errors being damped.
 A step whose Newton solve fails is redone with Δt·cutback, down to ``dt_min``. Every
 must-point (the breakpoints of the load curves, the end of the stabilisation, the reference
 times of relative probes, the end) is landed on exactly: the step before one is stretched by
@@ -33,6 +42,7 @@ class StepControl:
     cutback: float = 0.5
     easy_newton: int = 3
     error_tolerance: float = 0.0
+    probe_tolerance: float = 0.0     # [the error probe's unit]; > 0: the error is a probe's
 
     def __post_init__(self):
         # 0 means: dt/1024 for dt_min, no limit (the whole interval) for dt_max
@@ -45,7 +55,12 @@ class StepControl:
     def from_time_table(cls, time: Mapping) -> "StepControl":
         return cls(time["start"], time["end"], time["dt"], time["adaptive"], time["dt_min"],
                    time["dt_max"], time["growth"], time["cutback"], time["easy_newton"],
-                   time["error_tolerance"])
+                   time["error_tolerance"], time.get("probe_tolerance", 0.0))
+
+    @property
+    def tolerance(self) -> float:
+        """What the error estimate is held to: the probe tolerance if set, else error_tolerance."""
+        return self.probe_tolerance if self.probe_tolerance > 0 else self.error_tolerance
 
 
 class TimeStepper:
@@ -91,19 +106,21 @@ class TimeStepper:
         self._pending = (self.t + dt if dt != gap else m, dt)
         return self._pending
 
-    def accept(self, newton_iterations: int, error: float | None = None) -> bool:
+    def accept(self, newton_iterations: int, error: float | None = None, order: int = 1) -> bool:
         """Record the proposed step's outcome; False if its error asks for a redo (then propose
-        again)."""
+        again). ``order``: the estimate is O(Δt^(order+1)) (1 for the field estimate)."""
         t_new, dt = self._pending
         if not self.c.adaptive:
             self.t, self.step = t_new, self.step + 1
             return True
-        control_by_error = error is not None and self.c.error_tolerance > 0
+        tol = self.c.tolerance
+        control_by_error = error is not None and tol > 0
         factor = self.c.growth if newton_iterations <= self.c.easy_newton or control_by_error else 1.0
         if control_by_error:
-            ratio = 0.9 * math.sqrt(self.c.error_tolerance / max(error, 1e-300))
+            q = tol / max(error, 1e-300)
+            ratio = 0.9 * (math.sqrt(q) if order == 1 else q ** (1.0 / (order + 1)))   # sqrt: as before
             factor = min(factor, max(self.c.cutback, min(self.c.growth, ratio)))
-            if error > 2 * self.c.error_tolerance and dt > self.c.dt_min * (1 + 1e-9):
+            if error > 2 * tol and dt > self.c.dt_min * (1 + 1e-9):
                 self._dt = max(self.c.dt_min, dt * factor)
                 self.rejected += 1
                 return False
@@ -140,3 +157,61 @@ def must_points(scenario) -> list[float]:
         points.append(scenario.time["start"] + scenario.time["stabilisation"])
     points += [p.relative_to_time for p in scenario.probes if p.relative_to_time >= 0]
     return points + list(scenario.snapshots)
+
+
+class ProbeError:
+    """The local error of one probe by Milne's device: the difference between the probe at the
+    solved step and the polynomial of the scheme's order p through its last p + 1 accepted
+    values, extrapolated to the new time, times C/(C − C*): C·y^(p+1) is the scheme's local
+    error (given by the scheme, variable steps), C*·y^(p+1) the extrapolation's,
+    C* = −Π_j (t_{n+1} − t_{n−j})/(p+1)!. Constant steps: 1/3 (backward Euler), 2/11 (BDF2).
+
+    ``value(t)`` is the probe's raw value at the problem's current (solved, not yet accepted)
+    state; a probe relative to a reference time is reported as 100·v/v_ref [%], so its error
+    is 100·e/|v_ref|, and none is estimated before v_ref exists (the first accepted time at
+    or after ``relative_to_time``, as in probes.csv).
+    """
+
+    KEEP = 3      # accepted values kept: enough for p = 2
+
+    def __init__(self, value, relative_to_time: float = -1.0):
+        self._value, self._t_ref = value, relative_to_time
+        self._times: list[float] = []
+        self._values: list[float] = []
+        self._ref: float | None = None
+        self._trial: tuple[float, float] | None = None
+
+    def start(self, t: float) -> None:
+        """The initial state (a fresh start) is the first accepted value."""
+        self._trial = (t, self._value(t))
+        self.accept()
+
+    def estimate(self, t: float, order: int, constant: float) -> float | None:
+        """The local error of the step ending at ``t`` [s] made by a scheme of ``order`` whose
+        local-error constant is ``constant`` (C, in s^(p+1)); None without enough history or
+        before the reference value of a relative probe."""
+        v = self._value(t)
+        self._trial = (t, v)
+        if len(self._times) < order + 1 or (self._t_ref >= 0 and self._ref is None):
+            return None
+        ts, vs = self._times[-(order + 1):], self._values[-(order + 1):]
+        predicted = sum(vj * math.prod((t - tk) / (tj - tk) for tk in ts if tk != tj) for tj, vj in zip(ts, vs))
+        c_star = -math.prod(t - tj for tj in ts) / math.factorial(order + 1)
+        error = abs(constant / (constant - c_star) * (v - predicted))
+        return 100.0 * error / abs(self._ref) if self._ref is not None else error
+
+    def accept(self) -> None:
+        """The last estimated step is accepted: its value joins the history."""
+        t, v = self._trial
+        self._times, self._values = (self._times + [t])[-self.KEEP:], (self._values + [v])[-self.KEEP:]
+        if self._t_ref >= 0 and self._ref is None and t >= self._t_ref - 1e-9 and v != 0:
+            self._ref = v
+
+    def state(self) -> dict:
+        return {"times": list(self._times), "values": list(self._values), "reference": self._ref}
+
+    def restore(self, state: dict) -> None:
+        self._times = [float(v) for v in state["times"]]
+        self._values = [float(v) for v in state["values"]]
+        self._ref = None if state["reference"] is None else float(state["reference"])
+        self._trial = None

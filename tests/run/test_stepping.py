@@ -87,6 +87,52 @@ def test_error_control_rejects_and_shrinks_then_grows():
         assert error(t, dt) <= 2 * 1e-2 + 1e-15
 
 
+@pytest.mark.parametrize("order", [1, 2])
+def test_probe_control_exponent_follows_the_schemes_order(order):
+    """Δt_new = Δt·0.9·(tol/e)^(1/(p+1)): an error of tol·(0.9/1.2)^(p+1) grows Δt by 1.2."""
+    c = StepControl(0.0, 100.0, 1.0, adaptive=True, probe_tolerance=0.5, growth=2.0, dt_max=100.0)
+    s = TimeStepper(c)
+    s.propose()
+    assert s.accept(10, 0.5 * (0.9 / 1.2) ** (order + 1), order)    # Newton's count does not matter
+    assert s.propose()[1] == pytest.approx(1.2, rel=1e-12)
+    assert not s.accept(2, 2.01 * 0.5, order)                        # e > 2·tol: redone, shorter
+    assert s.propose()[1] == pytest.approx(1.2 * 0.9 * (1 / 2.01) ** (1 / (order + 1)), rel=1e-12)
+
+
+# Terzaghi's column, 40 s on 10 cells, probe control on p_bottom [Pa]
+TERZAGHI = ["time.end=40", "geometry.cells_y=10", "output.every=0", "output.plot=false", "output.fields=[]"]
+PROBE_CONTROL = ["time.adaptive=true", 'time.error_probe="p_bottom"']
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """A time-converged reference: BDF2 with Δt = 1/16 s (its error ~0.003 Pa)."""
+    from tests.helpers import SCENARIOS, run_inprocess
+    _, probes = run_inprocess(SCENARIOS / "terzaghi_column.toml", tmp_path_factory.mktemp("ref") / "r",
+                              [*TERZAGHI, "time.dt=0.0625", 'time.scheme="bdf2"'])
+    return probes
+
+
+@pytest.mark.parametrize("scheme, bound, most_steps", [("bdf2", 8, 60), ("backward_euler", 15, 120)])
+def test_probe_controlled_run_lands_on_must_points_within_a_few_tolerances(tmp_path, reference, scheme,
+                                                                          bound, most_steps):
+    """The probe's error against the reference, at every accepted step, within bound x tol: the
+    local errors add up (measured: BDF2 5x, backward Euler 12x); BDF2 with fewer steps."""
+    import numpy as np
+    from tests.helpers import SCENARIOS, run_inprocess
+    tol = 0.1
+    info, probes = run_inprocess(SCENARIOS / "terzaghi_column.toml", tmp_path / scheme,
+                                 [*TERZAGHI, *PROBE_CONTROL, f"time.probe_tolerance={tol}", f'time.scheme="{scheme}"'])
+    t = probes["time"]
+    for m in (10.0, 15.0, 40.0):                   # the ramp's start and end, the end of the run
+        assert m in t, m
+    error = np.abs(probes["p_bottom"] - np.interp(t, reference["time"], reference["p_bottom"]))
+    steps = info["statistics"]["steps"]
+    print(f"\n{scheme}: {steps} steps, largest error {error.max():.3g} Pa = {error.max() / tol:.1f} x tol")
+    assert error.max() < bound * tol
+    assert 10 < steps < most_steps
+
+
 @pytest.mark.parametrize("key, value, message", [
     ("dt_min", 2.0, "dt_min (2 s) is larger than dt_max (1 s)"),
     ("growth", 0.5, "growth"),
