@@ -111,6 +111,38 @@ def test_tiny_time_step_after_loading_pressure_bounds(tmp_path):
     assert overshoots[2] < 0.05
 
 
+def test_tiny_time_step_with_pressure_stabilisation(tmp_path):
+    """The same step load with ``phases.interstitial_fluid.stabilisation = 1`` (τ = h_K²/(6 K_dr),
+    the Taylor–Hood value): 0 <= p_l <= 200 Pa to 1 % at every Δt, and the term is an O(h²)
+    perturbation: at Δt = 1 s on the ramp of the scenario it stays within the 2 % of Terzaghi's
+    series and its change of p_bottom falls ≈ 4× per mesh halving (cells of fixed aspect)."""
+    from tests.verification import terzaghi
+
+    stabilised = "phases.interstitial_fluid.stabilisation=1.0"
+    for dt in (1e-3, 1e-2, 1e-1):
+        info, probes = run(TERZAGHI, tmp_path / f"dt{dt}", step_load_sets(dt, 20 * dt) + [stabilised])
+        assert finished_or_explained(info, probes)
+        assert probes["p_max"][1] > 150.0        # the undrained response is still there
+        high, low = probes["p_max"][1:].max(), probes["p_min"][1:].min()
+        print(f"dt = {dt:g} s, stabilised: p_l in [{low:.3f}, {high:.3f}] Pa")
+        assert high < 1.01 * 200.0 and low > -0.01 * 200.0
+    changes = []
+    for ny, nx in ((20, 2), (40, 4)):
+        mesh = ["time.dt=1.0", f"geometry.cells_y={ny}", f"geometry.cells_x={nx}", "output.every=0",
+                "output.plot=false"]
+        _, plain = run(TERZAGHI, tmp_path / f"plain{ny}", mesh)
+        info, probes = run(TERZAGHI, tmp_path / f"stab{ny}", mesh + [stabilised])
+        assert info["status"] == "completed"
+        t = probes["time"]
+        p, s = terzaghi.half_cosine_ramp_exact(t, h=100e-6, E=5000.0, nu=0.2, mobility=1e-14, p0=200.0,
+                                               t0=10.0, t1=15.0)
+        assert terzaghi.relative_l2(probes["p_bottom"], p) < 0.02
+        assert terzaghi.relative_l2(-probes["u_top"], s) < 0.02
+        changes.append(terzaghi.relative_l2(probes["p_bottom"], plain["p_bottom"]))
+    print("change of p_bottom by the stabilisation, 20x2 and 40x4 cells:", changes)
+    assert 0.0 < changes[1] < changes[0] / 3.0
+
+
 def test_long_time_step(tmp_path):
     """Δt = 20 s, a quarter of the consolidation time 4h²/(π²c) ≈ 73 s: coarse but stable, no
     undershoot, and equal to backward Euler on the exact spatial modes."""

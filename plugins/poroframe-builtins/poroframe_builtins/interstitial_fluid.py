@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import ufl
 
 from poroframe.core import (Field, Initial, InternalVariable, Output, Parameter, Phase, PhaseType,
                             StateQuantity, Term, hookimpl)
+
+from poroframe_builtins.fixed_stress import DRAINED, coefficient, lumped
 
 PARAMETERS = (
     Parameter("permeability", "m^2", 1e-14, "intrinsic permeability k_l of the interstitium",
@@ -18,6 +22,8 @@ PARAMETERS = (
     Parameter("porosity_min", "-", 0.01, "lower clamp of ε", float, 0.0, 1.0, open_maximum=True),
     Parameter("porosity_max", "-", 0.99, "upper clamp of ε", float, 0.0, 1.0, open_minimum=True),
     Parameter("degree", "-", 1, "Lagrange degree of p_l", int, 1, 3),
+    Parameter("stabilisation", "-", 0.0, "β >= 0 of the small-Δt pressure stabilisation "
+              "τ = β h_K²/(6 K_dr) (0: off; 1: Taylor–Hood P2/P1; 1.5: equal order P1/P1)", float, 0.0, None),
 )
 STRAIN = "solid.volumetric_strain"
 MOBILITY = "interstitial_fluid.mobility"
@@ -58,6 +64,24 @@ def _quantities(mobility: float) -> tuple[StateQuantity, ...]:
     )
 
 
+def _fixed_stress(degree: int, state):
+    """(1 − ε_b)²/(K_dr Δt) p_l q_l, lumped: the fixed-stress entry of the IF pressure, whose Biot
+    coefficient and rate coefficient are both 1 − ε_b (see :mod:`poroframe_builtins.fixed_stress`)."""
+    c = coefficient(state)
+    if c is None:
+        return None
+    a = 1.0 - state.quantity(VASCULAR)
+    return c * a * a * state.trial("p_l") * state.test("p_l") * lumped(state.measures, degree)
+
+
+def _stabilisation(beta: float, state):
+    """β h_K²/(6 K_dr) ∫ ∇(p_l − p_l,n)/Δt·∇q_l dΩ: the perturbation of the flow equation by
+    τ ∇·∇(∂p_l/∂t) (Aguilar, Gaspar, Lisbona & Rodrigo 2008), h_K the cell diameter (ufl)."""
+    p, q, m = state.field("p_l"), state.test("p_l"), state.measures
+    tau = beta * ufl.CellDiameter(m.mesh) ** 2 / (6.0 * state.quantity(DRAINED))
+    return tau * ufl.dot(ufl.grad(p - state.previous.field("p_l")), ufl.grad(q)) / m.dt * m.dx
+
+
 def build(parameters, laws) -> Phase:
     """The interstitial fluid phase, incompressible constituents (Biot coefficient 1, no storage).
 
@@ -66,7 +90,26 @@ def build(parameters, laws) -> Phase:
 
         ∫ (k_l/μ_l) ∇p_l·∇q_l dΩ + ∫ (∇·u − ∇·u_n)/Δt q_l dΩ = 0
 
-    (the cell and vascular phases add their flux terms to this equation).
+    (the cell and vascular phases add their flux terms to this equation). Preconditioner term
+    (block solver presets only): the fixed-stress mass (1 − ε_b)²/(K_dr Δt)·M_lumped on p_l.
+
+    Optional small-Δt stabilisation (parameter ``stabilisation`` β [-], β >= 0, default 0 = off:
+    the residual above unchanged), added to the residual when β > 0::
+
+        + ∫ τ ∇(p_l − p_l,n)/Δt·∇q_l dΩ,   τ = β h_K²/(6 K_dr)  [m^2/Pa]
+
+    (Aguilar, Gaspar, Lisbona & Rodrigo 2008; h_K the cell diameter, K_dr [Pa] the state
+    quantity ``solid.drained_bulk_modulus``, required when β > 0). Without it, Δt well below the
+    diffusion time of one cell, h²/c with c = (k_l/μ_l)(λ + 2μ), makes the pressure overshoot
+    the load after a step: in 1-D, eliminating u leaves the P1 pressure with the storage
+    matrix (1/(λ+2μ))·M/Δt, M the consistent mass for P2/P1 (∇·u spans the discontinuous
+    P1 space) and the P0-projected mass for P1/P1, which is an M-matrix only for
+    Δt >= h²/(6c) (P2/P1) or h²/(4c) (P1/P1). The term makes it one for every Δt when
+    τ >= h²/(6(λ+2μ)) (P2/P1, β = 1) or h²/(4(λ+2μ)) (P1/P1, β = 3/2, Aguilar et al.'s value);
+    K_dr <= λ + 2μ and h_K >= the edge length, so these β are on the safe (more diffusive) side
+    (on stretched cells by up to (h_K/h_min)²).
+    It is the O(h²) perturbation −τ ∇·∇(∂p_l/∂t) of the flow equation, so it vanishes as the
+    mesh is refined and at steady state.
 
     Internal variable ``eps``, the extravascular porosity ε [-], updated after each step from
     the displacement increment Δu and the vascular porosity ε_b (MODEL.md), clamped to
@@ -89,11 +132,13 @@ def build(parameters, laws) -> Phase:
     """
     mobility = parameters["permeability"] / parameters["viscosity"]
     eps_min, eps_max = parameters["porosity_min"], parameters["porosity_max"]
+    beta = parameters["stabilisation"]
 
     def mass(state):
         p, q, m = state.field("p_l"), state.test("p_l"), state.measures
         rate = (state.quantity(STRAIN) - state.previous.quantity(STRAIN)) / m.dt
-        return state.quantity(MOBILITY) * ufl.dot(ufl.grad(p), ufl.grad(q)) * m.dx + rate * q * m.dx
+        F = state.quantity(MOBILITY) * ufl.dot(ufl.grad(p), ufl.grad(q)) * m.dx + rate * q * m.dx
+        return (F + _stabilisation(beta, state)) if beta > 0.0 else F
 
     def porosity_update(state):
         d = state.quantity(STRAIN) - state.previous.quantity(STRAIN)
@@ -105,7 +150,11 @@ def build(parameters, laws) -> Phase:
         name="interstitial_fluid",
         fields=(Field("p_l", "Pa", "interstitial fluid pressure", parameters["degree"]),),
         quantities=_quantities(mobility),
-        terms=(Term("p_l", mass, "∫ (k_l/μ_l)∇p_l·∇q + ∫ ∂(∇·u)/∂t q", requires=(STRAIN, MOBILITY)),),
+        terms=(Term("p_l", mass, "∫ (k_l/μ_l)∇p_l·∇q + ∫ ∂(∇·u)/∂t q [+ ∫ τ ∇∂p_l/∂t·∇q]",
+                    requires=(STRAIN, MOBILITY) + ((DRAINED,) if beta > 0.0 else ())),),
+        preconditioner_terms=(Term("p_l", partial(_fixed_stress, parameters["degree"]),
+                                   "fixed-stress mass (1 − ε_b)²/(K_dr Δt) p_l q_l", requires=(VASCULAR,),
+                                   optional=(DRAINED,)),),
         initial=(Initial("p_l", parameters["initial_pressure"]),),
         internal=(InternalVariable("eps", "-", "extravascular porosity ε", parameters["porosity"],
                                    porosity_update, POROSITY, requires=(STRAIN, VASCULAR, POROSITY)),),
