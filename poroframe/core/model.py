@@ -348,7 +348,7 @@ def _active_internal(phases, quantities, outputs, internals, requested) -> froze
             continue
         needed.add(name)
         if name in quantities:
-            stack.extend(quantities[name].quantity.requires)
+            stack.extend(quantities[name].quantity.requires + quantities[name].quantity.optional)
         if name in by_quantity and by_quantity[name].name not in active:
             active.add(by_quantity[name].name)
             stack.extend(by_quantity[name].requires)

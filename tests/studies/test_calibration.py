@@ -307,3 +307,33 @@ def test_global_optimisers_find_the_global_minimum_that_least_squares_misses(wav
     assert local["objective_rms_pct_points"] > 5.0 and abs(a_local - 0.7) > 0.05     # a local minimum
     assert best["objective_rms_pct_points"] < 0.05
     assert a["a"] == pytest.approx(0.7, abs=1e-3) and a["b"] == pytest.approx(0.3, abs=1e-3)
+
+
+def test_information_criteria_by_hand():
+    """AIC, AICc, BIC on the AR(1) effective sample size, against a hand computation: n = 100
+    residuals of mean square 4 with ρ = 0.6 are n_eff = 100·0.4/1.6 = 25 samples; 3 parameters and
+    σ² make k = 4; ln L = −12.5 (ln 8π + 1) = −12.5·4.2241714 = −52.802143."""
+    ic = calibration.analysis.information_criteria(100, 4.0, 3, 0.6)
+    assert ic["n_effective"] == pytest.approx(25.0, rel=1e-14) and ic["k"] == 4
+    log_l = -12.5 * (math.log(8 * math.pi) + 1)
+    assert log_l == pytest.approx(-52.802143, abs=1e-6)
+    assert ic["log_likelihood"] == pytest.approx(log_l, rel=1e-14)
+    assert ic["aic"] == pytest.approx(105.604286 + 8, abs=1e-6)
+    assert ic["aicc"] == pytest.approx(105.604286 + 8 + 40 / 20, abs=1e-6)
+    assert ic["bic"] == pytest.approx(105.604286 + 4 * math.log(25), abs=1e-6)
+    # uncorrelated residuals: n_eff = n; a worse fit with the same parameters scores higher
+    white = calibration.analysis.information_criteria(100, 4.0, 3, 0.0)
+    assert white["n_effective"] == 100 and white["aic"] == pytest.approx(50 * (math.log(8 * math.pi) + 1) * 2 + 8)
+    assert calibration.analysis.information_criteria(100, 9.0, 3, 0.6)["aic"] > ic["aic"]
+    # an extra parameter must pay for itself: 2 more in AIC, ln(25) more in BIC at the same fit
+    more = calibration.analysis.information_criteria(100, 4.0, 4, 0.6)
+    assert more["aic"] - ic["aic"] == pytest.approx(2.0) and more["bic"] - ic["bic"] == pytest.approx(math.log(25))
+
+
+def test_roundtrip_reports_the_information_criteria(roundtrip):
+    _, summary = roundtrip
+    ic, res = summary["information_criteria"], summary["residuals"]
+    assert ic["n"] == res["n"] and ic["n_effective"] == pytest.approx(res["n_effective"], rel=1e-12)
+    assert ic["fitted_parameters"] == sum(p["fitted"] for p in summary["parameters"])
+    assert ic["sigma2"] == pytest.approx(summary["objective_rms_pct_points"] ** 2, rel=1e-9)
+    assert ic["bic"] - ic["aic"] == pytest.approx(ic["k"] * (math.log(ic["n_effective"]) - 2.0), rel=1e-9)

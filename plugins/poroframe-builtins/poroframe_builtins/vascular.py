@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import ufl
 
-from poroframe.core import (Field, Initial, LawSlot, Output, Parameter, Phase, PhaseType, StateQuantity, Term,
-                            hookimpl)
+from poroframe.core import (Field, Initial, LawSlot, Output, Parameter, Phase, PhaseType, RowCombination,
+                            StateQuantity, Term, hookimpl)
 
+from poroframe_builtins.fixed_stress import DRAINED, coefficient, lumped
 from poroframe_builtins.laws import arctan_porosity, linear_porosity, power_permeability
 from poroframe_builtins.laws.contracts import (PERMEABILITY, POROSITY_LAW, PermeabilityLaw,
                                               PorosityLaw)
@@ -32,6 +35,7 @@ INCREMENT = "interstitium.solid_pressure_increment"
 STRAIN = "solid.volumetric_strain"
 POROSITY, DERIVATIVE = "vascular.porosity", "vascular.porosity_derivative"
 MOBILITY, FLUX = "vascular.mobility", "vascular.darcy_flux"
+FACTOR = "vascular.permeability_factor"   # optional: provided by another phase (e.g. a vascular tone)
 
 OUTPUTS = (
     Output("eps_b", lambda s: s.quantity(POROSITY), "-", "vascular porosity", requires=(POROSITY,)),
@@ -57,6 +61,8 @@ def _quantities(parameters, porosity_law: PorosityLaw, permeability_law: Permeab
 
     def mobility(s):
         k = permeability_law(s.quantity(POROSITY), eps0, k0) / mu
+        if s.has_quantity(FACTOR):       # only when a selected phase provides it: else the same form
+            k = k * s.quantity(FACTOR)
         if all(f == 1.0 for f in factors):
             return k
         gdim = s.measures.gdim
@@ -70,7 +76,7 @@ def _quantities(parameters, porosity_law: PorosityLaw, permeability_law: Permeab
         StateQuantity(DERIVATIVE, lambda s: porosity_law(gap(s), eps0).derivative, "1/Pa",
                       "C_ep = ∂ε_b/∂p_s", requires=(SOLID_PRESSURE,)),
         StateQuantity(MOBILITY, mobility, "m^2/(Pa s)", "k_b/μ_b (tensor if anisotropic)",
-                      requires=(POROSITY,)),
+                      requires=(POROSITY,), optional=(FACTOR,)),
         StateQuantity(FLUX, lambda s: -s.quantity(MOBILITY) * ufl.grad(s.field("p_b")), "m/s",
                       "blood Darcy flux ε_b(v_b − v_s)", requires=(MOBILITY,)),
     )
@@ -99,6 +105,18 @@ def _terms() -> tuple[Term, ...]:
     )
 
 
+def _fixed_stress(degree: int, s):
+    """(β_i α_j/(K_dr Δt)) p_j q_i for the pairs with p_b, lumped (see
+    :mod:`poroframe_builtins.fixed_stress`): with the IF balance as the p_l row, α = β = 1 − ε_b
+    for p_l and ε_b for p_b (the C_ep correction of α is left out); the IF phase adds (l, l)."""
+    c = coefficient(s)
+    if c is None:
+        return None
+    eb = s.quantity(POROSITY)
+    pl, pb, ql, qb = s.trial("p_l"), s.trial("p_b"), s.test("p_l"), s.test("p_b")
+    return c * (eb * (1.0 - eb) * (pb * ql + pl * qb) + eb * eb * pb * qb) * lumped(s.measures, degree)
+
+
 def build(parameters, laws) -> Phase:
     """The vascular phase, whose porosity collapses and reopens with the pressure difference
     between the solid and the blood.
@@ -109,12 +127,18 @@ def build(parameters, laws) -> Phase:
     :class:`~poroframe_builtins.laws.contracts.PorosityLaw`: ``arctan`` or ``linear``), and the
     permeability k_b(ε_b) (slot ``permeability_law``, contract
     :class:`~poroframe_builtins.laws.contracts.PermeabilityLaw`: ``power``), times the diagonal
-    anisotropy factors (x, y, z). Residual terms (test functions q_b, q_l, w), MODEL.md "Blood",
-    "IF" and "Momentum"::
+    anisotropy factors (x, y, z), and times the state quantity ``vascular.permeability_factor``
+    [-] when a selected phase provides it (e.g. the vascular tone of plugin
+    poroframe-vascular-tone; without one the forms are unchanged). Residual terms (test
+    functions q_b, q_l, w), MODEL.md "Blood", "IF" and "Momentum"::
 
         p_b:  ∫ C_ep (Δp_s − Δp_b)/Δt q_b + ∫ (k_b/μ_b)∇p_b·∇q_b + ∫ ε_b (∇·Δu)/Δt q_b
         p_l:  ∫ (k_b/μ_b)∇p_b·∇q_l
         u:   −∫ ε_b (p_b − p_s) ∇·w     (with the solid's −∫ p_s ∇·w: −∫ ((1−ε_b)p_s + ε_b p_b)∇·w)
+
+    For the block solver presets (linear system only): the row combination p_l −= p_b (the p_l
+    row becomes the IF balance: the blood flux cancels from it) and the fixed-stress
+    preconditioner terms of p_b.
 
     Δp_s is the state quantity ``interstitium.solid_pressure_increment`` (Δp_l, or
     Δp_l − C_state·Δp_lc with cells). Provides ``vascular.porosity``,
@@ -130,6 +154,11 @@ def build(parameters, laws) -> Phase:
         initial=(Initial("p_b", parameters["initial_pressure"]),),
         outputs=OUTPUTS,
         parameters=parameters,
+        row_combinations=(RowCombination("p_b", "p_l", -1.0, "the p_l row becomes the IF balance "
+                                         "(mixture − blood): the blood flux leaves the p_l block"),),
+        preconditioner_terms=(Term("p_b", partial(_fixed_stress, parameters["degree"]),
+                                   "fixed-stress mass of the blood and its coupling to p_l",
+                                   requires=(POROSITY,), optional=(DRAINED,)),),
     )
 
 

@@ -40,6 +40,41 @@ def uncertainty(cal, r: np.ndarray, J_z: np.ndarray, columns: Sequence[int]) -> 
             "corr": corr, "singular_values_pct_per_range": svz, "singular_vectors": Vtz}
 
 
+def effective_samples(n: int, rho: float) -> float:
+    """The AR(1) effective sample size n_eff = n (1 − ρ)/(1 + ρ) of n residuals with lag-1
+    autocorrelation ρ (as :func:`uncertainty`, ρ clipped to [0, 0.999])."""
+    rho = min(max(rho, 0.0), 0.999)
+    return n * (1.0 - rho) / (1.0 + rho)
+
+
+def information_criteria(n: int, mean_square: float, fitted: int, rho: float) -> dict:
+    """AIC, AICc and BIC of a least-squares fit with ``fitted`` parameters whose ``n`` residuals
+    have the mean square ``mean_square`` = Σr²/n (fit.json: ``objective_rms_pct_points``²) and
+    the lag-1 autocorrelation ``rho``, with the effective sample size in place of n.
+
+    The residuals are taken as Gaussian with variance σ̂² = Σr²/n (its maximum-likelihood value),
+    and as n_eff = n (1 − ρ)/(1 + ρ) independent samples (a smooth model against a smooth median
+    has strongly correlated residuals: n samples carry the information of n_eff), so::
+
+        ln L = −n_eff/2 · (ln(2π σ̂²) + 1),        k = fitted + 1  (the parameters and σ̂²)
+        AIC  = −2 ln L + 2k
+        AICc = AIC + 2k(k + 1)/(n_eff − k − 1)   (inf if n_eff ≤ k + 1)
+        BIC  = −2 ln L + k ln(n_eff)
+
+    Lower is better; a difference of more than 10 is decisive. Two models compare only on the
+    same target (samples, weights); each fit has its own ρ, so for a comparison the same n_eff
+    should be used for both (pass the other fit's ``rho``)."""
+    n_eff = effective_samples(n, rho)
+    sigma2 = float(mean_square)
+    k = fitted + 1
+    log_l = -0.5 * n_eff * (math.log(2 * math.pi * max(sigma2, 1e-300)) + 1.0)
+    aic = -2.0 * log_l + 2.0 * k
+    aicc = aic + 2.0 * k * (k + 1) / (n_eff - k - 1) if n_eff > k + 1 else math.inf
+    return {"n": n, "rho_lag1": float(rho), "n_effective": n_eff, "fitted_parameters": fitted, "k": k,
+            "sigma2": sigma2, "log_likelihood": log_l, "aic": aic, "aicc": aicc,
+            "bic": -2.0 * log_l + k * math.log(n_eff)}
+
+
 def parameter_row(cal, i: int, values, z_best, unc: dict, unc_all: dict, J_all: np.ndarray) -> dict:
     """Parameter ``i`` at the optimum: value, 95 % interval, identifiability (parameters.csv)."""
     free = list(cal.free)

@@ -1,4 +1,6 @@
-"""The files a calibration writes at its optimum: fit.json, parameters.csv, fit_metrics.csv, evaluations.csv, fitted.toml, fit.png."""
+"""The files a calibration writes at its optimum: fit.json (with the information criteria AIC, AICc,
+BIC on the autocorrelation-corrected sample size), parameters.csv, fit_metrics.csv, evaluations.csv,
+fitted.toml, fit.png."""
 
 from __future__ import annotations
 
@@ -40,7 +42,9 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
     metric_rows = [{"model": name, **analysis.metrics(*curve, tg, ev.w, cal.kind)}
                    for name, curve in shown.items() if curve is not None]
     evaluations = ev.rows()
-    summary = _summary(cal, out, tg, best, starts, rows, unc, unc_all, metric_rows, evaluations, wall)
+    criteria = analysis.information_criteria(len(r), float(np.mean(r ** 2)), len(free), unc["rho_lag1"])
+    summary = _summary(cal, out, tg, best, starts, rows, unc, unc_all, metric_rows, evaluations, wall) \
+        | {"information_criteria": criteria}
     write_rows(out / "parameters.csv", rows)
     write_rows(out / "fit_metrics.csv", metric_rows)
     write_rows(out / "evaluations.csv", evaluations)
