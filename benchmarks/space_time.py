@@ -1,0 +1,844 @@
+"""Space–time convergence of the phalanx (issue 18): a mesh ladder × Δt × time scheme for the three
+parameter sets over the full protocol, against a converged reference; resumable across sessions.
+
+    bin/fenicsx python3 -m benchmarks.space_time plan   [SELECTION]      # the runs, their state, estimates
+    bin/fenicsx python3 -m benchmarks.space_time run    [SELECTION] [--budget-minutes M] [--partial]
+    bin/fenicsx python3 -m benchmarks.space_time report [--results DIR] [--out DIR]
+
+SELECTION: ``--sets 1 2 3 --levels 0 1 ... coarse refined --dt 4 2 1 0.5 0.25 --schemes
+backward_euler bdf2 --ranks 1 2`` (default: all of each, 1 rank), ``--only-reference``,
+``--max-hours H`` (leave out the runs estimated above H hours, the references excepted).
+
+The plan. A run is one set (``scenarios/phalanx_set{n}.toml``) on one mesh rung — ``L<k>``: the
+generated mesh with ``geometry.refinement = k`` and ``algorithm = "hxt"`` (sizes / 2^(k/3), about 2^k
+× 1,605 cells; benchmarks/results/mesh_ladder.md), ``coarse``/``refined``: the published meshes of
+data/meshes — with a fixed Δt and a scheme (``time.scheme``), on R ranks. The reference of each set
+is the finest rung with the smallest Δt and BDF2 (``--ref-level``, ``--ref-dt``; on the largest of
+``--ranks``; it is the ladder's own finest run when those are in the ladder, not a second one).
+Every run also records the LDF integral itself (probe ``ldf``, added by ``--set``).
+
+Running. Each run has its own directory ``WORK/set<n>/<name>`` (``--work``, default
+/tmp/poroframe-space-time), a ``poroframe run`` subprocess with a checkpoint every
+``--checkpoint-steps`` steps; a run found there interrupted (a checkpoint and no completed run.json)
+continues with ``poroframe run --resume``. Runs go cheapest first (estimated remaining wall time:
+steps left × s/step, the s/step measured on the nearest smaller rung already in the results and
+scaled by the cells ratio^COST_EXPONENT; DEFAULT_S_PER_STEP on the default mesh before anything is
+measured). With ``--budget-minutes``: a run whose estimate does not fit what is left of the budget is
+not started (``--partial``: started anyway, the last one), and when the budget ends the running run
+gets SIGUSR1 (poroframe.run.signals: stop after this step, checkpoint; exit status 3; mpirun forwards
+it to every rank), so that the next session resumes it. SIGINT/SIGTERM to this driver do the same, and
+so does the driver's death by any signal (the child's parent-death signal, Linux); a run that does not
+exit within ``--grace-s`` after the signal is killed (its process group) and resumes from its last
+scheduled checkpoint. The driver exits 3 while selected runs are left, 0 when none are. A completed run's small outputs are
+copied at once to ``RESULTS/set<n>/<name>.csv`` (time, ldf_pct, ldf_z_pct) and ``.json`` (status,
+mesh, statistics summed over its segments: wall time = run.json's ``wall_time_before_s +
+wall_time_s`` — the work up to the last checkpoint plus the last segment —, peak memory = the
+maximum over segments, summed over ranks). RESULTS defaults to benchmarks/results/space_time; the work
+directory (fields, checkpoints) is never committed. A failed run is recorded as failed (its .json, no
+.csv) and not retried without ``--retry-failed``.
+
+The report reads RESULTS only and writes ``OUT/space_time.md``, ``space_time.csv`` and
+``space_time_set<n>.png`` (error against wall time, the published configuration — refined mesh,
+Δt = 1 s, backward Euler — marked). Errors: each run's ldf_pct linearly interpolated (np.interp) onto
+the reference's output times t ≥ 5 s (the end of the stabilisation, where ldf_pct = 100 by
+definition) to the end; RMSE = sqrt(mean e²) and max |e| [%-points]. The study's mesh-convergence
+metric (Lavigne et al. §2.6): RMSE_study = (1/N)·sqrt(Σ e²) over the first 150 s of the experiment
+(t ∈ [5, 155] s here: the protocol is shifted by the 5 s stabilisation), N the number of time points,
+each rung at Δt = 1 s backward Euler (the study's time discretisation) against the finest rung at the
+same Δt and scheme; the paper's 5.5 %, 2.2 %, 0.5 % for its 25k, 44k (locally refined) and 125k meshes
+are shown next to the rungs taken as theirs (``coarse``, ``refined``, L7).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time as _time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "space_time"
+WORK = Path("/tmp/poroframe-space-time")
+SETS = (1, 2, 3)
+LEVELS = tuple(range(9))
+PUBLISHED = {"coarse": "phalanx_coarse.msh", "refined": "phalanx_refined.msh"}
+DTS = (4.0, 2.0, 1.0, 0.5, 0.25)
+SCHEMES = ("backward_euler", "bdf2")
+REF_LEVEL, REF_DT, REF_SCHEME = 8, 0.25, "bdf2"
+PUBLISHED_RUN = ("refined", 1.0, "backward_euler")      # the study's configuration
+STUDY_RUNGS = {"coarse": 5.5, "refined": 2.2, "L7": 0.5}  # the paper's RMSE [%] of its 25k, 44k, 125k
+T_STABILISATION = 5.0          # s: ldf_pct is relative to its value here
+STUDY_WINDOW = (5.0, 155.0)    # s: the study's "first 150 s of the experiment"
+TARGET_RMSE = 1.0              # %-points: the defaults' criterion
+QUANTITIES = ("ldf_pct", "ldf_z_pct", "ldf")
+# the LDF integral itself (∫_LDF |ε_b(v_b − v_s)| dV [m⁴/s]): a run whose steps miss t = 5 s reports
+# ldf_pct relative to its first output after it; this probe lets the report renormalise at 5 s
+LDF_PROBE = 'probes.ldf={quantity="q_b_norm", region="LDF", reduce="integral"}'
+DEFAULT_CELLS = 1733           # the shipped scenarios' generated mesh (delaunay, level 0)
+DEFAULT_S_PER_STEP = 0.3       # s per step on it over the full protocol, 1 rank (the phalanx scenarios'
+                               # [checkpoint] note: 100 steps ≈ 30 s; prior, replaced by measurements)
+COST_EXPONENT = 1.1            # s/step ∝ cells^this between rungs: 0.3 s/step at 1,733 cells and 9 s/step
+                               # on the refined mesh (35,481 cells; the same note) give 1.13
+SETUP_S, SETUP_RATE = 5.0, 5000.0   # set-up estimate: 5 s + 1 s per 5,000 cells
+RANK_SPEEDUP = 1.6             # 2 ranks against 1, when only 1-rank runs are measured
+FALLBACK_CELLS = {"coarse": 17127, "refined": 35481}
+STOP_SIGNAL = signal.SIGUSR1   # forwarded by mpirun; poroframe stops after the step, checkpointed
+
+
+# ---------------------------------------------------------------- the plan (pure)
+
+@dataclass(frozen=True)
+class Run:
+    """One run of the ladder: set, mesh rung (``L<k>``, ``coarse``, ``refined``), Δt [s], scheme, ranks."""
+
+    set: int
+    rung: str
+    dt: float
+    scheme: str
+    ranks: int = 1
+
+    @property
+    def name(self) -> str:
+        return f"{self.rung}_{self.dt:g}_{self.scheme}" + (f"_r{self.ranks}" if self.ranks > 1 else "")
+
+    @property
+    def folder(self) -> str:
+        return f"set{self.set}"
+
+
+def rung_name(level: int | str) -> str:
+    """``3`` → ``L3``, ``-3`` → ``L-3``; ``coarse``/``refined`` as they are."""
+    s = str(level)
+    if s in PUBLISHED:
+        return s
+    if s.startswith("L"):
+        s = s[1:]
+    try:
+        return f"L{int(s)}"
+    except ValueError:
+        raise SystemExit(f"space_time: rung {level!r}: allowed: an integer refinement level "
+                         f"(-3..10) or one of {', '.join(PUBLISHED)}") from None
+
+
+def rung_level(rung: str) -> int | None:
+    return int(rung[1:]) if rung.startswith("L") else None
+
+
+def rung_overrides(rung: str) -> list[str]:
+    """The ``--set`` options of a rung."""
+    if rung in PUBLISHED:
+        return [f'geometry.mesh_file="{ROOT / "data" / "meshes" / PUBLISHED[rung]}"']
+    return [f"geometry.refinement={rung_level(rung)}", 'geometry.algorithm="hxt"']
+
+
+def run_overrides(run: Run, checkpoint_steps: int) -> list[str]:
+    return [*rung_overrides(run.rung), f"time.dt={run.dt:g}", f'time.scheme="{run.scheme}"',
+            "output.every=0", "output.plot=false", f"checkpoint.every_steps={checkpoint_steps}",
+            "checkpoint.keep=1", LDF_PROBE]
+
+
+def reference_of(set_: int, ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, ranks: int = 1) -> Run:
+    return Run(set_, rung_name(ref_level), float(ref_dt), REF_SCHEME, ranks)
+
+
+def plan(sets: Iterable[int] = SETS, rungs: Iterable[int | str] = (*LEVELS, *PUBLISHED),
+         dts: Iterable[float] = DTS, schemes: Iterable[str] = SCHEMES, ranks: Iterable[int] = (1,),
+         ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, only_reference: bool = False) -> list[Run]:
+    """The ladder and one reference per set (on the largest of ``ranks``), each once, in a stable order."""
+    runs = [] if only_reference else [
+        Run(s, rung_name(g), float(d), sc, r)
+        for s in sets for g in rungs for d in dts for sc in schemes for r in ranks]
+    refs = [reference_of(s, ref_level, ref_dt, max(ranks)) for s in sets]
+    return list(dict.fromkeys(runs + refs))
+
+
+def select(runs: Sequence[Run], sets=None, rungs=None, dts=None, schemes=None, ranks=None) -> list[Run]:
+    """The runs matching every given filter (None: any)."""
+    rn = None if rungs is None else {rung_name(g) for g in rungs}
+    return [r for r in runs if (sets is None or r.set in sets) and (rn is None or r.rung in rn)
+            and (dts is None or r.dt in {float(d) for d in dts})
+            and (schemes is None or r.scheme in schemes) and (ranks is None or r.ranks in ranks)]
+
+
+# ---------------------------------------------------------------- cost estimates (pure)
+
+def ladder_cells(path: Path = ROOT / "benchmarks" / "results" / "mesh_ladder.csv") -> dict[str, int]:
+    """Cells of each rung from the mesh ladder table (hxt levels, published meshes)."""
+    cells = dict(FALLBACK_CELLS)
+    cells.update({f"L{k}": round(1605 * 2.0 ** k) for k in range(-3, 11)})
+    if path.exists():
+        with open(path, newline="") as f:
+            for row in csv.DictReader(f):
+                if row["mesh"] == "generated" and row["algorithm"] == "hxt":
+                    cells[f"L{int(row['level'])}"] = int(row["cells"])
+                elif row["mesh"].startswith("published"):
+                    cells["coarse" if "coarse" in row["mesh"] else "refined"] = int(row["cells"])
+    return cells
+
+
+def s_per_step(rung: str, ranks: int, measured: Mapping[tuple[str, int], float],
+               cells: Mapping[str, int]) -> float:
+    """Estimated wall seconds per step: the measured value of (rung, ranks) if any; else that of the
+    measured rung (same ranks, else 1 rank / RANK_SPEEDUP) closest below in cells (else closest
+    above), scaled by the cells ratio^COST_EXPONENT; else DEFAULT_S_PER_STEP scaled from the default
+    mesh."""
+    if (rung, ranks) in measured:
+        return measured[rung, ranks]
+    speed = {g: v for (g, r), v in measured.items() if r == ranks}
+    if not speed:
+        speed = {g: v / (RANK_SPEEDUP if ranks > 1 else 1.0) for (g, r), v in measured.items() if r == 1}
+    n = cells.get(rung, DEFAULT_CELLS)
+    if not speed:
+        base_cells, base = DEFAULT_CELLS, DEFAULT_S_PER_STEP / (RANK_SPEEDUP if ranks > 1 else 1.0)
+    else:
+        below = [g for g in speed if cells.get(g, DEFAULT_CELLS) <= n]
+        pool = below or list(speed)
+        g = max(pool, key=lambda g: cells.get(g, DEFAULT_CELLS)) if below else \
+            min(pool, key=lambda g: cells.get(g, DEFAULT_CELLS))
+        base_cells, base = cells.get(g, DEFAULT_CELLS), speed[g]
+    return base * (n / base_cells) ** COST_EXPONENT
+
+
+def setup_s(cells: int) -> float:
+    """Estimated set-up of a run [s] (meshing, JIT-cached forms, first assembly): SETUP_S + cells/SETUP_RATE."""
+    return SETUP_S + cells / SETUP_RATE
+
+
+def steps_of(dt: float, end: float, done_until: float = 0.0) -> int:
+    return max(0, math.ceil((end - done_until) / dt - 1e-9))
+
+
+def measured_speeds(stats: Iterable[Mapping]) -> dict[tuple[str, int], float]:
+    """Median s/step of each (rung, ranks) over the completed runs' statistics records."""
+    by: dict[tuple[str, int], list[float]] = {}
+    for s in stats:
+        if s.get("status") == "completed" and s.get("steps"):
+            loop = s.get("loop_s") or s["wall_time_s"]          # the time loop only, without the set-up
+            by.setdefault((s["rung"], int(s.get("ranks", 1))), []).append(loop / s["steps"])
+    return {k: float(np.median(v)) for k, v in by.items()}
+
+
+def order_by_cost(runs: Sequence[Run], estimate: Mapping[Run, float]) -> list[Run]:
+    return sorted(runs, key=lambda r: (estimate[r], r.set, r.name))
+
+
+def budget_decision(estimate_s: float, remaining_s: float, partial: bool) -> str:
+    """``run`` (fits), ``partial`` (start it, stopped at the budget's end) or ``stop``."""
+    if estimate_s <= remaining_s:
+        return "run"
+    if partial and remaining_s > 0:
+        return "partial"
+    return "stop"
+
+
+# ---------------------------------------------------------------- errors (pure)
+
+def errors_against(ref: Mapping[str, np.ndarray], run: Mapping[str, np.ndarray], quantity: str = "ldf_pct",
+                   t_from: float = T_STABILISATION, t_to: float = math.inf) -> tuple[float, float, int]:
+    """(RMSE, max |e|, N) of ``quantity``: the run linearly interpolated onto the reference's times
+    in [t_from, t_to]; NaN when the run does not cover them."""
+    t = np.asarray(ref["time"])
+    keep = (t >= t_from - 1e-9) & (t <= t_to + 1e-9)
+    tk = t[keep]
+    rt = np.asarray(run["time"])
+    if tk.size == 0 or rt.size == 0 or rt[0] > tk[0] + 1e-9 or rt[-1] < tk[-1] - 1e-9:
+        return math.nan, math.nan, 0
+    e = np.interp(tk, rt, np.asarray(run[quantity])) - np.asarray(ref[quantity])[keep]
+    return float(np.sqrt(np.mean(e ** 2))), float(np.max(np.abs(e))), int(tk.size)
+
+
+def renormalised(run: Mapping[str, np.ndarray], t_ref: float = T_STABILISATION) -> dict[str, np.ndarray]:
+    """The run with ldf_pct = 100·ldf/ldf(t_ref), ldf(t_ref) linearly interpolated in time (the same as
+    reported when a step ends at t_ref); times before t_ref dropped."""
+    t, ldf = np.asarray(run["time"]), np.asarray(run["ldf"])
+    keep = t > t_ref + 1e-9
+    return {"time": np.r_[t_ref, t[keep]], "ldf_pct": np.r_[100.0, 100.0 * ldf[keep] / np.interp(t_ref, t, ldf)]}
+
+
+def study_rmse(ref: Mapping[str, np.ndarray], run: Mapping[str, np.ndarray], quantity: str = "ldf_pct",
+               window: tuple[float, float] = STUDY_WINDOW) -> float:
+    """The study's metric (1/N)·sqrt(Σ(LDF − LDF_ref)²) over the window (= RMSE/sqrt(N))."""
+    rmse, _, n = errors_against(ref, run, quantity, *window)
+    return rmse / math.sqrt(n) if n else math.nan
+
+
+def cheapest_within(rows: Sequence[Mapping], sets: Sequence[int] = SETS,
+                    target: float = TARGET_RMSE) -> tuple[dict | None, list[str]]:
+    """The configuration (rung, dt, scheme; its fastest rank count) with RMSE ≤ target for every set
+    and the smallest total wall time over the sets; and the configurations that lack a set's result."""
+    by: dict[tuple, dict[int, Mapping]] = {}
+    for r in rows:
+        if r.get("is_reference"):
+            continue
+        per = by.setdefault((r["rung"], r["dt"], r["scheme"]), {})
+        if r["set"] not in per or r["wall_time_s"] < per[r["set"]]["wall_time_s"]:
+            per[r["set"]] = r
+    best, missing = None, []
+    for key, per in sorted(by.items()):
+        if any(s not in per or not np.isfinite(per[s].get("rmse", math.nan)) for s in sets):
+            missing.append("{}_{:g}_{}".format(*key))
+            continue
+        if all(per[s]["rmse"] <= target for s in sets):
+            wall = sum(per[s]["wall_time_s"] for s in sets)
+            if best is None or wall < best["wall_time_s"]:
+                best = {"rung": key[0], "dt": key[1], "scheme": key[2], "wall_time_s": wall,
+                        "rmse": {s: per[s]["rmse"] for s in sets}}
+    return best, missing
+
+
+# ---------------------------------------------------------------- files
+
+def read_probes(path: Path, quantities: Sequence[str] = ("time", *QUANTITIES)) -> dict[str, np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    head = rows[0]
+    cols = [head.index(q) for q in quantities if q in head]
+    data = np.array([[float(r[i]) if r[i] else math.nan for i in cols] for r in rows[1:]]).reshape(-1, len(cols))
+    return {head[i]: data[:, j] for j, i in enumerate(cols)}
+
+
+def run_dir(work: Path, run: Run) -> Path:
+    return work / run.folder / run.name
+
+
+def result_paths(results: Path, run: Run) -> tuple[Path, Path]:
+    base = results / run.folder
+    return base / f"{run.name}.csv", base / f"{run.name}.json"      # not with_suffix: "L0_0.5_bdf2"
+
+
+def _json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def state_of(run: Run, work: Path, results: Path) -> str:
+    """``done`` (in RESULTS), ``failed`` (recorded so), ``collect`` (completed in WORK, not copied),
+    ``resume`` (a checkpoint, not completed), ``new``."""
+    recorded = _json(result_paths(results, run)[1])
+    if recorded is not None:
+        return "done" if recorded.get("status") == "completed" else "failed"
+    d = run_dir(work, run)
+    info = _json(d / "run.json") or {}
+    if info.get("status") == "completed":
+        return "collect"
+    if any((d / "checkpoints").glob("step-*")):
+        return "resume"
+    return "new"
+
+
+def done_until(run: Run, work: Path) -> float:
+    """Simulated time [s] the run's newest checkpoint reached (0: none)."""
+    times = [(_json(c / "checkpoint.json") or {}).get("time", 0.0)
+             for c in (run_dir(work, run) / "checkpoints").glob("step-*")]
+    return float(max(times, default=0.0))
+
+
+def segment_log(d: Path) -> list[dict]:
+    return (_json(d / "driver.json") or {}).get("segments", [])
+
+
+def append_segment(d: Path, info: Mapping, wall_s: float, rc: int) -> None:
+    stats = info.get("statistics", {})
+    segs = segment_log(d) + [{"rc": rc, "status": info.get("status"), "driver_wall_s": round(wall_s, 3),
+                              "wall_time_s": stats.get("wall_time_s"),
+                              "peak_memory_mb": stats.get("peak_memory_mb")}]
+    (d / "driver.json").write_text(json.dumps({"segments": segs}, indent=1))
+
+
+def summary(run: Run, info: Mapping, segments: Sequence[Mapping], is_reference: bool,
+            loop_s: float | None = None) -> dict:
+    """The committed statistics record of a run (from its run.json and the driver's segment log;
+    ``loop_s``: the time loop's wall time, steps.csv's last ``wall_s``)."""
+    s = info.get("statistics", {})
+    peaks = [g["peak_memory_mb"] for g in segments if g.get("peak_memory_mb")] + [s.get("peak_memory_mb") or 0]
+    return {"set": run.set, "rung": run.rung, "dt": run.dt, "scheme": run.scheme, "ranks": run.ranks,
+            "name": run.name, "is_reference": is_reference, "status": info.get("status"),
+            "message": (info.get("message") or "")[:300], "cells": info.get("cells"),
+            "vertices": info.get("vertices"), "dofs": info.get("dofs"), "mesh": info.get("mesh"),
+            "wall_time_s": round((s.get("wall_time_before_s") or 0.0) + (s.get("wall_time_s") or 0.0), 3),
+            "wall_time_spent_s": round(sum(g.get("wall_time_s") or 0.0 for g in segments), 3),
+            "segments": max(len(segments), len(info.get("segments", []))),
+            "peak_memory_mb": max(peaks), "steps": s.get("steps"), "rejected_steps": s.get("rejected_steps"),
+            "newton_iterations": s.get("newton_iterations"), "linear_iterations": s.get("linear_iterations"),
+            "factorisations": s.get("factorisations"), "loop_s": loop_s, "host": info.get("host"),
+            "versions": info.get("versions"), "finished": info.get("finished")}
+
+
+def collect(run: Run, work: Path, results: Path, is_reference: bool) -> dict:
+    """Copy a finished run's probes (time and QUANTITIES) and statistics to RESULTS."""
+    d = run_dir(work, run)
+    info = _json(d / "run.json") or {"status": "failed", "message": "no run.json"}
+    csv_path, json_path = result_paths(results, run)
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    record = summary(run, info, segment_log(d), is_reference, loop_seconds(d / "steps.csv"))
+    if record["status"] == "completed":
+        p = read_probes(d / "probes.csv")
+        with open(csv_path, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(list(p))
+            w.writerows([[f"{v:.10g}" for v in row] for row in zip(*p.values())])
+    json_path.write_text(json.dumps(record, indent=1, default=str) + "\n")
+    return record
+
+
+def loop_seconds(path: Path) -> float | None:
+    """The time loop's wall time over all segments: the last ``wall_s`` of steps.csv."""
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+        return round(float(rows[-1][rows[0].index("wall_s")]), 3) if len(rows) > 1 else None
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def recorded_stats(results: Path) -> list[dict]:
+    return [j for j in (_json(p) for p in sorted(results.glob("set*/*.json"))) if j]
+
+
+# ---------------------------------------------------------------- running
+
+class Stopper:
+    """SIGINT/SIGTERM to the driver: pass STOP_SIGNAL on to the running run and start nothing more."""
+
+    def __init__(self):
+        self.requested, self.child = False, None
+
+    def __enter__(self):
+        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+    def _handle(self, signum, frame):
+        self.requested = True
+        self.stop_child()
+
+    def stop_child(self):
+        if self.child is not None and self.child.poll() is None:
+            os.killpg(self.child.pid, STOP_SIGNAL)
+
+
+def _detach() -> None:
+    """In the child before exec: its own process group (signals reach every rank) and, on Linux,
+    STOP_SIGNAL when the driver dies (even by SIGKILL), so that no run goes on unwatched."""
+    os.setsid()
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(STOP_SIGNAL))    # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def command(run: Run, scenario: Path, d: Path, resume: bool, checkpoint_steps: int, extra: Sequence[str]) -> list[str]:
+    if resume:
+        cmd = [sys.executable, "-m", "poroframe.cli", "run", "--resume", str(d), "--quiet"]
+    else:
+        cmd = [sys.executable, "-m", "poroframe.cli", "run", str(scenario), "--quiet", "--overwrite",
+               "--out", str(d)]
+        for s in (*run_overrides(run, checkpoint_steps), *extra):
+            cmd += ["--set", s]
+    return ["mpirun", "-n", str(run.ranks), *cmd] if run.ranks > 1 else cmd
+
+
+def execute(run: Run, args, deadline: float, stopper: Stopper) -> int:
+    """One segment of a run (new or resumed); stopped by STOP_SIGNAL at ``deadline``. Exit status."""
+    d = run_dir(Path(args.work), run)
+    resume = state_of(run, Path(args.work), Path(args.results)) == "resume"
+    d.parent.mkdir(parents=True, exist_ok=True)
+    scenario = ROOT / "scenarios" / f"phalanx_set{run.set}.toml"
+    cmd = command(run, scenario, d, resume, args.checkpoint_steps, args.set or [])
+    t0 = _time.monotonic()
+    with open(d.parent / f"{run.name}.driver.log", "a") as log:
+        log.write(f"\n$ {' '.join(cmd)}\n")
+        log.flush()
+        stopper.child = proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                                preexec_fn=_detach, env=dict(os.environ, OMP_NUM_THREADS="1"))
+        signalled = None
+        while proc.poll() is None:
+            now = _time.monotonic()
+            if signalled is None and (now >= deadline or stopper.requested):
+                stopper.stop_child()
+                signalled = now
+            elif signalled is not None and now - signalled > args.grace_s:
+                os.killpg(proc.pid, signal.SIGKILL)      # every rank: the process group
+                proc.wait()
+            _time.sleep(0.5)
+        stopper.child = None
+    if d.exists():
+        append_segment(d, _json(d / "run.json") or {}, _time.monotonic() - t0, proc.returncode)
+    return proc.returncode
+
+
+def estimates(runs: Sequence[Run], args) -> dict[Run, float]:
+    speeds = measured_speeds(recorded_stats(Path(args.results)))
+    cells = ladder_cells()
+    end = scenario_end(args.set or [])
+    return {r: steps_of(r.dt, end, done_until(r, Path(args.work))) * s_per_step(r.rung, r.ranks, speeds, cells)
+            + setup_s(cells.get(r.rung, DEFAULT_CELLS)) for r in runs}
+
+
+def scenario_end(extra: Sequence[str]) -> float:
+    for s in extra:
+        if s.replace(" ", "").startswith("time.end="):
+            return float(s.split("=", 1)[1])
+    return float(tomllib.loads((ROOT / "scenarios" / "phalanx_set1.toml").read_text())["time"]["end"])
+
+
+def affordable(runs: Sequence[Run], refs: set[Run], est: Mapping[Run, float], max_hours: float) -> list[Run]:
+    """The runs estimated at most ``max_hours`` (0: all) and the references (always)."""
+    return [r for r in runs if not max_hours or r in refs or est[r] <= max_hours * 3600]
+
+
+def cmd_run(runs: Sequence[Run], refs: set[Run], args) -> int:
+    work, results = Path(args.work), Path(args.results)
+    budget = args.budget_minutes * 60 if args.budget_minutes else math.inf
+    t_end = _time.monotonic() + budget
+    for r in runs:
+        if state_of(r, work, results) == "collect":
+            collect(r, work, results, r in refs)
+    todo = [r for r in runs if state_of(r, work, results) in ("new", "resume")
+            or (args.retry_failed and state_of(r, work, results) == "failed")]
+    est = estimates(todo, args)
+    todo = affordable(todo, refs, est, args.max_hours)
+    with Stopper() as stopper:
+        for r in order_by_cost(todo, est):
+            left = t_end - _time.monotonic()
+            decision = budget_decision(est[r], left - args.grace_s, args.partial)
+            if stopper.requested or decision == "stop":
+                why = "stop requested" if stopper.requested else \
+                    f"estimate {est[r] / 60:.1f} min, {max(left, 0) / 60:.1f} min of the budget left"
+                print(f"space_time: stopping before {r.folder}/{r.name} ({why})", flush=True)
+                break
+            if args.retry_failed:
+                result_paths(results, r)[1].unlink(missing_ok=True)
+            print(f"space_time: {r.folder}/{r.name}: {state_of(r, work, results)}, estimate "
+                  f"{est[r] / 60:.1f} min{' (partial)' if decision == 'partial' else ''}", flush=True)
+            if decision == "partial":
+                print(f"space_time: it will be stopped at the budget's end; its checkpoint stays in {args.work}: "
+                      "that folder must survive until the next session for it to resume", flush=True)
+            rc = execute(r, args, t_end - args.grace_s, stopper)
+            info = _json(run_dir(work, r) / "run.json") or {}
+            if info.get("status") in ("completed", "failed"):     # killed: stays "running", resumable
+                rec = collect(r, work, results, r in refs)
+                print(f"space_time: {r.folder}/{r.name}: {rec['status']}, wall {rec['wall_time_s']:.0f} s", flush=True)
+            else:
+                print(f"space_time: {r.folder}/{r.name}: {info.get('status')} (exit {rc}); resumable", flush=True)
+            if decision == "partial":
+                break
+    left = [r for r in todo if state_of(r, work, results) in ("new", "resume")]
+    print(f"space_time: {len(left)} of the selected runs left" + (" (run this again to continue)" if left else ""))
+    return 3 if left else 0
+
+
+def cmd_plan(runs: Sequence[Run], refs: set[Run], args) -> int:
+    est = estimates(runs, args)
+    runs = affordable(runs, refs, est, args.max_hours)
+    states = {r: state_of(r, Path(args.work), Path(args.results)) for r in runs}
+    total = 0.0
+    print(f"{'run':34s} {'state':8s} estimate")
+    for r in order_by_cost(runs, est):
+        if states[r] in ("new", "resume"):
+            total += est[r]
+        mark = " (reference)" if r in refs else ""
+        print(f"{r.folder + '/' + r.name:34s} {states[r]:8s} {_hours(est[r])}{mark}")
+    counts = {s: list(states.values()).count(s) for s in sorted(set(states.values()))}
+    print(f"{len(runs)} runs: {counts}; still to run: about {_hours(total)} (estimate, 1 run at a time)")
+    return 0
+
+
+def _hours(s: float) -> str:
+    return f"{s / 3600:.2f} h" if s >= 3600 else f"{s / 60:.1f} min"
+
+
+# ---------------------------------------------------------------- report
+
+def load_results(results: Path) -> tuple[list[dict], dict[tuple[int, str], dict[str, np.ndarray]]]:
+    """The statistics records and the probes by (set, name); a run made only on several ranks also
+    under its 1-rank name (the probes do not depend on the rank count beyond round-off), so that it
+    can serve as a reference."""
+    stats = recorded_stats(results)
+    probes = {}
+    for s in sorted(stats, key=lambda s: -s.get("ranks", 1)):      # the 1-rank run wins
+        p = results / f"set{s['set']}" / f"{s['name']}.csv"
+        if s.get("status") == "completed" and p.exists():
+            probes[s["set"], s["name"]] = probes[s["set"], one_rank_name(s)] = read_probes(p)
+    return stats, probes
+
+
+def one_rank_name(s: Mapping) -> str:
+    return Run(s["set"], s["rung"], s["dt"], s["scheme"]).name
+
+
+def error_rows(stats: Sequence[dict], probes: Mapping, refs: Mapping[int, Run]) -> list[dict]:
+    """Every recorded run with its errors against its set's reference (NaN without one)."""
+    rows = []
+    for s in sorted(stats, key=lambda s: (s["set"], s.get("cells") or 0, -s["dt"], s["scheme"], s["ranks"])):
+        ref = refs.get(s["set"])
+        key = (s["set"], s["name"])
+        rmse = emax = rmse5 = math.nan
+        if ref is not None and (s["set"], ref.name) in probes and key in probes:
+            r, p = probes[s["set"], ref.name], probes[key]
+            rmse, emax, _ = errors_against(r, p)
+            if "ldf" in r and "ldf" in p:
+                rmse5 = errors_against(renormalised(r), renormalised(p))[0]
+        rows.append(dict(s, rmse=rmse, max_err=emax, rmse_at5=rmse5,
+                         is_reference=ref is not None and one_rank_name(s) == ref.name))
+    return rows
+
+
+def mesh_table(stats: Sequence[dict], probes: Mapping, set_: int) -> list[dict]:
+    """The study's metric: each rung at Δt = 1 s backward Euler (1 rank) against the finest such rung."""
+    dt, scheme = PUBLISHED_RUN[1], PUBLISHED_RUN[2]
+    cand = [s for s in stats if s["set"] == set_ and s["dt"] == dt and s["scheme"] == scheme
+            and s["ranks"] == 1 and (set_, s["name"]) in probes]
+    if not cand:
+        return []
+    finest = max(cand, key=lambda s: s.get("cells") or 0)
+    ref = probes[set_, finest["name"]]
+    rows = []
+    for s in sorted(cand, key=lambda s: s.get("cells") or 0):
+        p = probes[set_, s["name"]]
+        rmse, _, n = errors_against(ref, p, "ldf_pct", *STUDY_WINDOW)
+        rows.append({"set": set_, "rung": s["rung"], "cells": s.get("cells"), "study_rmse": study_rmse(ref, p),
+                     "rmse": rmse, "n": n, "paper": STUDY_RUNGS.get(s["rung"]), "against": finest["rung"]})
+    return rows
+
+
+def missing_runs(expected: Sequence[Run], stats: Sequence[dict]) -> tuple[list[Run], list[dict]]:
+    """The planned runs without a record (a 1-rank run made on more ranks counts as there) and the
+    recorded runs that failed."""
+    have = {(s["set"], s["rung"], s["dt"], s["scheme"], k) for s in stats for k in {1, s.get("ranks", 1)}}
+    missing = [r for r in expected if (r.set, r.rung, r.dt, r.scheme, r.ranks) not in have]
+    failed = [s for s in stats if s.get("status") != "completed"]
+    return missing, failed
+
+
+def _f(v, fmt="{:.3f}") -> str:
+    return "" if v is None or (isinstance(v, float) and not np.isfinite(v)) else fmt.format(v)
+
+
+def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
+    lines = [f"### Set{set_}", "", "| run | cells | Δt [s] | scheme | ranks | RMSE [%-pt] | max [%-pt] "
+             "| RMSE at 5 s [%-pt] | wall [s] | memory [MB] | steps | Newton | Krylov |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["set"] != set_:
+            continue
+        published = (r["rung"], r["dt"], r["scheme"]) == PUBLISHED_RUN
+        tag = " (reference)" if r["is_reference"] else " (published)" if published else ""
+        if r.get("status") != "completed":
+            lines.append(f"| {r['name']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} "
+                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | |")
+            continue
+        lines.append(f"| {r['rung']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} | {r['ranks']} | "
+                     f"{_f(r['rmse'])} | {_f(r['max_err'])} | {_f(r['rmse_at5'])} | {_f(r['wall_time_s'], '{:.0f}')} | "
+                     f"{_f(r.get('peak_memory_mb'), '{:.0f}')} | {r.get('steps')} | {r.get('newton_iterations')} | "
+                     f"{r.get('linear_iterations')} |")
+    return lines + [""]
+
+
+def mesh_md(table: Sequence[dict]) -> list[str]:
+    lines = ["| set | rung | cells | (1/N)·sqrt(Σe²) [%] | paper [%] | RMSE [%-pt] | N | against |",
+             "|---|---|---|---|---|---|---|---|"]
+    for t in table:
+        lines.append(f"| Set{t['set']} | {t['rung']} | {_f(t['cells'], '{}')} | {_f(t['study_rmse'], '{:.3f}')} | "
+                     f"{_f(t['paper'], '{}')} | {_f(t['rmse'])} | {t['n']} | {t['against']} |")
+    return lines + [""]
+
+
+def report_md(rows, tables, refs, best, incomplete, missing, failed, converged, source: str) -> str:
+    out = ["# Space–time convergence of the phalanx (issue 18)", "",
+           "Generated by `bin/fenicsx python3 -m benchmarks.space_time report` from "
+           f"{source}/ (see the module docstring for the plan and the metrics).", "",
+           "Errors: ldf_pct [%-points] of each run, linearly interpolated onto its set's reference's output "
+           f"times t ≥ {T_STABILISATION:g} s to the end of the protocol; RMSE = sqrt(mean e²), max = max |e|: "
+           "ldf_pct as each run reports it, i.e. relative to its first output at or after 5 s (8 s for "
+           "Δt = 4 s, 6 s for Δt = 2 s). 'RMSE at 5 s': the same with every run's LDF integral "
+           "renormalised by its value at 5 s linearly interpolated in time (the shift of the normalisation "
+           "removed). "
+           "Reference: " + ", ".join(f"Set{s}: {r.name}" for s, r in sorted(refs.items())) + ". Wall times: "
+           "the runs' own (checkpointed work summed over segments) on the machine named in each .json "
+           "(`host`); memory: peak RSS summed over ranks, maximum over segments.", ""]
+    out += ["## Reference convergence", ""] + (converged or ["not measured yet (needs the reference and the "
+                                                             "run with half the resolution in space and time)"]) + [""]
+    out += ["## Ladder", ""]
+    for s in sorted({r["set"] for r in rows}):
+        out += ladder_md(rows, s)
+    out += ["## The study's mesh-convergence table", "",
+            f"The study's metric (1/N)·sqrt(Σ(LDF − LDF_ref)²) of ldf_pct over t ∈ [{STUDY_WINDOW[0]:g}, "
+            f"{STUDY_WINDOW[1]:g}] s (its first 150 s of the experiment), N time points, Δt = 1 s backward Euler, "
+            "against the finest rung at the same Δt; the paper's values next to the rungs taken as its 25k "
+            "(coarse), 44k (refined, locally refined) and 125k (L7) meshes. RMSE: the plain sqrt(mean e²).", ""]
+    out += mesh_md(tables) if tables else ["no Δt = 1 s backward-Euler runs yet", ""]
+    out += ["## Cheapest configuration with ≤ 1 %-point RMSE for all three sets", ""]
+    if best:
+        out.append(f"{best['rung']}, Δt = {best['dt']:g} s, {best['scheme']}: wall {best['wall_time_s']:.0f} s over "
+                   "the three sets; RMSE " + ", ".join(f"Set{s} {v:.3f}" for s, v in best["rmse"].items()))
+    else:
+        out.append("not determined: no configuration with all three sets' errors within 1 %-point yet"
+                   + (f"; configurations lacking a set: {', '.join(incomplete[:40])}" if incomplete else ""))
+    out += ["", "## Missing runs", ""]
+    out.append(f"{len(missing)} planned runs without results" + (":" if missing else "."))
+    for s in sorted({r.set for r in missing}):
+        out.append(f"- Set{s}: " + ", ".join(r.name for r in missing if r.set == s))
+    if failed:
+        out += ["", "Failed: " + "; ".join(f"set{f['set']}/{f['name']}: {f.get('message', '')[:120]}" for f in failed)]
+    return "\n".join(out) + "\n"
+
+
+def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
+    """The reference against the run with half its resolution in space (3 levels coarser) and time."""
+    lines = []
+    for s, ref in sorted(refs.items()):
+        lvl = rung_level(ref.rung)
+        if lvl is None:
+            continue
+        half = Run(s, f"L{lvl - 3}", 2 * ref.dt, ref.scheme)
+        if (s, ref.name) in probes and (s, half.name) in probes:
+            rmse, emax, _ = errors_against(probes[s, ref.name], probes[s, half.name])
+            ok = "meets" if rmse < 0.2 else "does NOT meet"
+            lines.append(f"- Set{s}: {half.name} against {ref.name}: RMSE {rmse:.3f}, max {emax:.3f} %-points "
+                         f"({ok} the < 0.2 %-point criterion)")
+        else:
+            lines.append(f"- Set{s}: needs {ref.name} and {half.name}")
+    return lines
+
+
+def pareto_front(points: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The (wall time, error) points that no faster point beats in error, by increasing wall time."""
+    front, best = [], math.inf
+    for w, e in sorted(points):
+        if e < best:
+            front.append((w, e))
+            best = e
+    return front
+
+
+def plot_set(rows: Sequence[dict], set_: int, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    mine = [r for r in rows if r["set"] == set_ and r.get("status") == "completed" and np.isfinite(r["rmse"])
+            and not r["is_reference"]]
+    for scheme, marker in zip(SCHEMES, "os"):
+        for dt, colour in zip(DTS, ("C0", "C1", "C2", "C3", "C4")):
+            pts = [r for r in mine if r["scheme"] == scheme and r["dt"] == dt]
+            if pts:
+                ax.loglog([r["wall_time_s"] for r in pts], [max(r["rmse"], 1e-3) for r in pts], marker,
+                          color=colour, mfc="none" if scheme == "bdf2" else colour, label=f"Δt {dt:g} s, {scheme}")
+    for r in mine:
+        ax.annotate(r["rung"], (r["wall_time_s"], max(r["rmse"], 1e-3)), fontsize=6, xytext=(2, 2),
+                    textcoords="offset points")
+    front = pareto_front([(r["wall_time_s"], max(r["rmse"], 1e-3)) for r in mine])
+    if front:
+        ax.step(*zip(*front), where="post", color="grey", lw=0.8, label="Pareto front")
+    pub = [r for r in mine if (r["rung"], r["dt"], r["scheme"]) == PUBLISHED_RUN and r["ranks"] == 1]
+    for r in pub:
+        ax.loglog(r["wall_time_s"], max(r["rmse"], 1e-3), "*", ms=16, color="k", mfc="none",
+                  label="published: refined, Δt 1 s, BE")
+    ax.axhline(TARGET_RMSE, color="grey", ls="--", lw=0.8)
+    ax.set_xlabel("wall time [s]")
+    ax.set_ylabel("RMSE of ldf_pct against the reference [%-points]")
+    ax.set_title(f"Set{set_}: speed versus error (mesh × Δt × scheme)")
+    if mine:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _shown(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
+def cmd_report(expected: Sequence[Run], refs_all: Mapping[int, Run], args) -> dict:
+    results, out = Path(args.results), Path(args.out or Path(args.results).parent)
+    stats, probes = load_results(results)
+    rows = error_rows(stats, probes, refs_all)
+    tables = [t for s in SETS for t in mesh_table(stats, probes, s)]
+    best, incomplete = cheapest_within([r for r in rows if r.get("status") == "completed"])
+    missing, failed = missing_runs(expected, stats)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "space_time.md").write_text(report_md(rows, tables, refs_all, best, incomplete, missing, failed,
+                                                 convergence_lines(probes, refs_all), _shown(results)))
+    keys = ["set", "rung", "cells", "dofs", "dt", "scheme", "ranks", "status", "is_reference", "rmse", "max_err",
+            "rmse_at5",
+            "wall_time_s", "peak_memory_mb", "steps", "newton_iterations", "linear_iterations", "segments", "host"]
+    with open(out / "space_time.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    for s in sorted({r["set"] for r in rows}):
+        plot_set(rows, s, out / f"space_time_set{s}.png")
+    print(f"space_time: {len(rows)} runs reported, {len(missing)} missing; {out / 'space_time.md'}")
+    return {"rows": rows, "tables": tables, "best": best, "missing": missing}
+
+
+# ---------------------------------------------------------------- command line
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python3 -m benchmarks.space_time", description=__doc__.splitlines()[0])
+    p.add_argument("command", choices=("plan", "run", "report"))
+    p.add_argument("--sets", type=int, nargs="+", default=list(SETS), choices=SETS)
+    p.add_argument("--levels", nargs="+", default=[*map(str, LEVELS), *PUBLISHED],
+                   help="rungs: refinement levels (hxt) and/or coarse, refined")
+    p.add_argument("--dt", type=float, nargs="+", default=list(DTS))
+    p.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=SCHEMES)
+    p.add_argument("--ranks", type=int, nargs="+", default=[1])
+    p.add_argument("--ref-level", default=str(REF_LEVEL), help="the reference's rung (default L8)")
+    p.add_argument("--ref-dt", type=float, default=REF_DT)
+    p.add_argument("--only-reference", action="store_true", help="only the references of the sets")
+    p.add_argument("--max-hours", type=float, default=0.0, help="leave out the runs estimated to take "
+                   "longer (not the references); 0: none left out")
+    p.add_argument("--work", default=str(WORK), help="run directories (fields, checkpoints: not committed)")
+    p.add_argument("--results", default=str(RESULTS), help="the small committed outputs")
+    p.add_argument("--out", default="", help="report folder (default: the parent of --results)")
+    p.add_argument("--budget-minutes", type=float, default=0.0, help="0: no limit")
+    p.add_argument("--partial", action="store_true", help="start the next run even if it does not fit "
+                   "the budget; it is stopped (checkpointed) when the budget ends")
+    p.add_argument("--grace-s", type=float, default=300.0, help="time left for a stopped run to write its "
+                   "checkpoint and exit before it is killed; also kept free at the budget's end")
+    p.add_argument("--checkpoint-steps", type=int, default=50)
+    p.add_argument("--retry-failed", action="store_true")
+    p.add_argument("--set", action="append", metavar="TABLE.KEY=VALUE",
+                   help="extra scenario override for every run (e.g. time.end=6 for a smoke test)")
+    return p
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    runs = plan(args.sets, args.levels, args.dt, args.schemes, args.ranks, args.ref_level, args.ref_dt,
+                args.only_reference)
+    refs = {reference_of(s, args.ref_level, args.ref_dt, max(args.ranks)) for s in args.sets}
+    if args.command == "plan":
+        return cmd_plan(runs, refs, args)
+    if args.command == "run":
+        return cmd_run(runs, refs, args)
+    return cmd_report(runs, {s: reference_of(s, args.ref_level, args.ref_dt) for s in args.sets}, args)
+
+
+if __name__ == "__main__":
+    r = main()
+    sys.exit(r if isinstance(r, int) else 0)

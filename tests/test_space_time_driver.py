@@ -1,0 +1,201 @@
+"""The pure parts of benchmarks/space_time.py (issue 18): the plan, the cost estimates, the budget,
+the run states for resuming, the copy of a run's small outputs, and the error metrics."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks import space_time as st
+
+
+def test_plan_holds_the_ladder_and_one_reference_per_set_once():
+    runs = st.plan()
+    assert len(runs) == 3 * (9 + 2) * 5 * 2            # the reference is the ladder's own finest run
+    assert len(set(runs)) == len(runs)
+    assert st.Run(2, "L8", 0.25, "bdf2") in runs
+    assert {st.reference_of(s) for s in st.SETS} <= set(runs)
+    extra = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=9, ref_dt=0.125)
+    assert extra == [st.Run(1, "L0", 1.0, "bdf2"), st.Run(1, "L9", 0.125, "bdf2")]
+    assert st.plan(sets=[3], only_reference=True) == [st.Run(3, "L8", 0.25, "bdf2")]
+
+
+def test_names_rungs_and_overrides():
+    assert st.Run(1, "L-3", 0.5, "bdf2").name == "L-3_0.5_bdf2"
+    assert st.Run(1, "refined", 1.0, "backward_euler", 2).name == "refined_1_backward_euler_r2"
+    assert [st.rung_name(g) for g in (3, "-3", "L5", "coarse")] == ["L3", "L-3", "L5", "coarse"]
+    with pytest.raises(SystemExit, match="rung 'fine'"):
+        st.rung_name("fine")
+    assert st.rung_overrides("L4") == ["geometry.refinement=4", 'geometry.algorithm="hxt"']
+    assert st.rung_overrides("refined")[0].endswith('data/meshes/phalanx_refined.msh"')
+    o = st.run_overrides(st.Run(1, "L0", 0.5, "bdf2"), 25)
+    assert "time.dt=0.5" in o and 'time.scheme="bdf2"' in o and "checkpoint.every_steps=25" in o
+
+
+def test_select_filters_each_dimension():
+    runs = st.plan()
+    sel = st.select(runs, sets=[2], rungs=["coarse", 3], dts=[1], schemes=["bdf2"])
+    assert sorted(r.name for r in sel) == ["L3_1_bdf2", "coarse_1_bdf2"]
+    assert all(r.set == 2 for r in sel)
+
+
+def test_cost_estimate_scales_from_the_nearest_smaller_measured_rung():
+    cells = {"L0": 1000, "L1": 2000, "L3": 8000, "refined": 35000}
+    measured = {("L1", 1): 0.5}
+    assert st.s_per_step("L1", 1, measured, cells) == 0.5
+    assert st.s_per_step("L3", 1, measured, cells) == pytest.approx(0.5 * 4 ** st.COST_EXPONENT)
+    assert st.s_per_step("L0", 1, measured, cells) == pytest.approx(0.5 * 0.5 ** st.COST_EXPONENT)
+    assert st.s_per_step("L1", 2, measured, cells) == pytest.approx(0.5 / st.RANK_SPEEDUP)
+    prior = st.s_per_step("L0", 1, {}, {"L0": 2 * st.DEFAULT_CELLS})
+    assert prior == pytest.approx(st.DEFAULT_S_PER_STEP * 2 ** st.COST_EXPONENT)
+    stats = [{"status": "completed", "rung": "L1", "ranks": 1, "steps": 10, "wall_time_s": 4.0},
+             {"status": "completed", "rung": "L1", "ranks": 1, "steps": 10, "wall_time_s": 6.0},
+             {"status": "failed", "rung": "L3", "ranks": 1, "steps": 3, "wall_time_s": 100.0}]
+    assert st.measured_speeds(stats) == {("L1", 1): 0.5}
+    assert st.steps_of(0.25, 855.0) == 3420 and st.steps_of(4.0, 855.0, 800.0) == 14
+
+
+def test_budget_runs_what_fits_and_optionally_starts_the_last_one():
+    assert st.budget_decision(50, 60, partial=False) == "run"
+    assert st.budget_decision(70, 60, partial=False) == "stop"
+    assert st.budget_decision(70, 60, partial=True) == "partial"
+    assert st.budget_decision(70, -1, partial=True) == "stop"
+    a, b, c = st.Run(1, "L0", 1, "bdf2"), st.Run(1, "L1", 1, "bdf2"), st.Run(2, "L0", 1, "bdf2")
+    assert st.order_by_cost([a, b, c], {a: 5.0, b: 1.0, c: 5.0}) == [b, a, c]
+
+
+def _fake_run(d, status, checkpoint_time=None, t_end=6.0):
+    d.mkdir(parents=True)
+    (d / "run.json").write_text(json.dumps({
+        "status": status, "cells": 200, "dofs": 999, "host": "h", "segments": [{}, {}],
+        "statistics": {"steps": 6, "wall_time_s": 3.0, "wall_time_before_s": 2.0, "peak_memory_mb": 150.0,
+                       "newton_iterations": 20, "linear_iterations": 20}}))
+    t = np.arange(0.0, t_end + 0.5, 1.0)
+    rows = ["time,ldf_pct,ldf_z_pct,u_probe"] + [f"{v},{100 + v},{100 - v},0" for v in t]
+    (d / "probes.csv").write_text("\n".join(rows) + "\n")
+    if checkpoint_time is not None:
+        c = d / "checkpoints" / "step-00000004"
+        c.mkdir(parents=True)
+        (c / "checkpoint.json").write_text(json.dumps({"time": checkpoint_time}))
+
+
+def test_states_resume_and_collect(tmp_path):
+    work, results = tmp_path / "work", tmp_path / "results"
+    new, stopped, done = st.Run(1, "L0", 1, "bdf2"), st.Run(1, "L1", 1, "bdf2"), st.Run(1, "L2", 1, "bdf2")
+    _fake_run(st.run_dir(work, stopped), "interrupted", checkpoint_time=4.0)
+    _fake_run(st.run_dir(work, done), "completed")
+    assert [st.state_of(r, work, results) for r in (new, stopped, done)] == ["new", "resume", "collect"]
+    assert st.done_until(stopped, work) == 4.0 and st.done_until(new, work) == 0.0
+    st.append_segment(st.run_dir(work, done), {"status": "interrupted",
+                                                "statistics": {"wall_time_s": 2.5, "peak_memory_mb": 180.0}}, 2.6, 3)
+    rec = st.collect(done, work, results, is_reference=False)
+    assert st.state_of(done, work, results) == "done"
+    assert rec["loop_s"] is None and rec["wall_time_s"] == 5.0
+    assert rec["peak_memory_mb"] == 180.0 and rec["segments"] == 2
+    csv_path, json_path = st.result_paths(results, done)
+    p = st.read_probes(csv_path)
+    assert list(p) == ["time", "ldf_pct", "ldf_z_pct"] and p["ldf_pct"][-1] == 106.0
+    assert json.loads(json_path.read_text())["status"] == "completed"
+    _fake_run(st.run_dir(work, new), "failed")
+    assert st.collect(new, work, results, False)["status"] == "failed"
+    assert st.state_of(new, work, results) == "failed" and not st.result_paths(results, new)[0].exists()
+
+
+def test_errors_interpolate_the_run_onto_the_reference_times():
+    t = np.arange(0.0, 10.01, 0.5)
+    ref = {"time": t, "ldf_pct": 100 + t}
+    coarse_t = np.arange(0.0, 10.01, 2.0)
+    run = {"time": coarse_t, "ldf_pct": 100 + coarse_t + 1.0}       # linear: interpolation exact
+    rmse, emax, n = st.errors_against(ref, run)
+    assert (rmse, emax, n) == (pytest.approx(1.0), pytest.approx(1.0), 11)   # t ≥ 5 s: 5, 5.5, …, 10
+    bumped = {"time": t, "ldf_pct": 100 + t + np.where(t == 7.0, 3.0, 0.0)}
+    rmse, emax, n = st.errors_against(ref, bumped)
+    assert emax == pytest.approx(3.0) and rmse == pytest.approx(3.0 / math.sqrt(11))
+    short = {"time": np.arange(0.0, 8.01, 1.0), "ldf_pct": 100 + np.arange(0.0, 8.01, 1.0)}
+    assert math.isnan(st.errors_against(ref, short)[0])
+    # the study's metric is the RMSE over the window divided by sqrt(N)
+    assert st.study_rmse(ref, run, window=(5.0, 10.0)) == pytest.approx(1.0 / math.sqrt(11))
+
+
+def test_cheapest_configuration_within_one_point_for_all_sets():
+    rows = []
+    for s in (1, 2, 3):
+        rows += [{"set": s, "rung": "L2", "dt": 1.0, "scheme": "bdf2", "ranks": 1, "rmse": 0.5, "wall_time_s": 100},
+                 {"set": s, "rung": "L1", "dt": 1.0, "scheme": "bdf2", "ranks": 1,
+                  "rmse": 0.9 if s < 3 else 1.2, "wall_time_s": 50},
+                 {"set": s, "rung": "L3", "dt": 1.0, "scheme": "bdf2", "ranks": 1, "rmse": 0.1, "wall_time_s": 400}]
+    rows.append({"set": 1, "rung": "L0", "dt": 1.0, "scheme": "bdf2", "ranks": 1, "rmse": 0.2,
+                 "wall_time_s": 1})
+    best, missing = st.cheapest_within(rows)
+    assert (best["rung"], best["wall_time_s"]) == ("L2", 300) and missing == ["L0_1_bdf2"]
+    faster = [dict(r, ranks=2, wall_time_s=60) for r in rows if r["rung"] == "L2"]
+    assert st.cheapest_within(rows + faster)[0]["wall_time_s"] == 180      # the fastest rank count
+    assert st.cheapest_within(rows[:3])[0] is None
+
+
+def test_missing_runs_are_listed():
+    expected = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=0, ref_dt=1)
+    failed_run = {"set": 1, "rung": "L0", "dt": 1.0, "scheme": "bdf2", "name": "L0_1_bdf2", "status": "failed"}
+    missing, failed = st.missing_runs(expected, [failed_run])
+    assert missing == [] and failed[0]["name"] == "L0_1_bdf2"
+    assert st.missing_runs(expected, [])[0] == expected
+    on_two = dict(failed_run, ranks=2, name="L0_1_bdf2_r2", status="completed")
+    assert st.missing_runs(expected, [on_two]) == ([], [])          # a 1-rank run made on 2 ranks counts
+    assert st.missing_runs([st.Run(1, "L0", 1.0, "bdf2", 2)], [dict(failed_run, status="completed")])[0] \
+        == [st.Run(1, "L0", 1.0, "bdf2", 2)]
+
+
+def test_renormalised_at_five_seconds_removes_a_late_normalisation():
+    t = np.array([0.0, 2.0, 4.0, 6.0, 8.0])
+    ldf = np.array([0.0, 1.0, 2.0, 3.0, 4.0])               # linear: ldf(5 s) = 2.5
+    run = {"time": t, "ldf": ldf, "ldf_pct": 100 * ldf / 3.0}  # as reported: relative to 6 s
+    r = st.renormalised(run)
+    assert r["time"].tolist() == [5.0, 6.0, 8.0]
+    assert r["ldf_pct"] == pytest.approx([100.0, 120.0, 160.0])
+
+
+def test_result_names_keep_the_decimal_point_of_dt(tmp_path):
+    a, b = st.Run(1, "L0", 0.5, "bdf2"), st.Run(1, "L0", 0.5, "backward_euler")
+    assert st.result_paths(tmp_path, a)[0].name == "L0_0.5_bdf2.csv"
+    assert st.result_paths(tmp_path, a) != st.result_paths(tmp_path, b)
+
+
+def test_loop_seconds_and_speeds_exclude_the_set_up(tmp_path):
+    (tmp_path / "steps.csv").write_text("time,dt,newton,krylov,factorisations,error,rejected,wall_s\n"
+                                        "1,1,3,3,1,,0,0.8\n2,1,3,3,1,,0,1.5\n")
+    assert st.loop_seconds(tmp_path / "steps.csv") == 1.5 and st.loop_seconds(tmp_path / "none.csv") is None
+    stats = [{"status": "completed", "rung": "L0", "ranks": 1, "steps": 2, "wall_time_s": 9.5, "loop_s": 1.5}]
+    assert st.measured_speeds(stats) == {("L0", 1): 0.75}
+
+
+def test_affordable_keeps_the_references():
+    a, b, ref = st.Run(1, "L0", 1, "bdf2"), st.Run(1, "L7", 1, "bdf2"), st.Run(1, "L8", 0.25, "bdf2")
+    est = {a: 600.0, b: 30_000.0, ref: 200_000.0}
+    assert st.affordable([a, b, ref], {ref}, est, 2.0) == [a, ref]
+    assert st.affordable([a, b, ref], {ref}, est, 0.0) == [a, b, ref]
+
+
+def test_a_reference_made_on_two_ranks_serves_as_the_reference(tmp_path):
+    ref2, run = st.Run(1, "L0", 0.5, "bdf2", 2), st.Run(1, "L-3", 1.0, "backward_euler")
+    for r, shift in ((ref2, 0.0), (run, 0.5)):
+        csv_path, json_path = st.result_paths(tmp_path, r)
+        csv_path.parent.mkdir(parents=True, exist_ok=True)
+        t = np.arange(0.0, 10.01, 0.5 if r is ref2 else 1.0)
+        csv_path.write_text("time,ldf_pct\n" + "".join(f"{v},{100 + v + shift}\n" for v in t))
+        json_path.write_text(json.dumps({"set": 1, "rung": r.rung, "dt": r.dt, "scheme": r.scheme,
+                                         "ranks": r.ranks, "name": r.name, "status": "completed",
+                                         "wall_time_s": 1.0}))
+    stats, probes = st.load_results(tmp_path)
+    rows = {r["name"]: r for r in st.error_rows(stats, probes, {1: st.reference_of(1, 0, 0.5)})}
+    assert rows["L0_0.5_bdf2_r2"]["is_reference"] and rows["L-3_1_backward_euler"]["rmse"] == pytest.approx(0.5)
+
+
+def test_the_reference_runs_on_the_largest_rank_count():
+    runs = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ranks=[1, 2], ref_level=0, ref_dt=0.5)
+    assert runs[-1] == st.Run(1, "L0", 0.5, "bdf2", 2) and len(runs) == 3
+
+
+def test_pareto_front():
+    pts = [(10.0, 1.0), (5.0, 2.0), (20.0, 1.5), (30.0, 0.1), (1.0, 3.0)]
+    assert st.pareto_front(pts) == [(1.0, 3.0), (5.0, 2.0), (10.0, 1.0), (30.0, 0.1)]
