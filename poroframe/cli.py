@@ -168,9 +168,9 @@ def cmd_sensitivity(args) -> int:
     print(f"poroframe sensitivity: {summary['method']}, {summary['runs']} runs "
           f"({len(summary['failed_or_missing'])} failed or missing, excluded), {summary['wall_s']:.0f} s")
     for row in summary["indices"]:
-        print("  " + "  ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{v:10s}" for k, v in row.items()))
+        print("  " + "  ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{v!s:10}" for k, v in row.items()))
     for row in summary["second_order"]:
-        print("  " + "  ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{v:10s}" for k, v in row.items()))
+        print("  " + "  ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{v!s:10}" for k, v in row.items()))
     return EXIT_OK
 
 
@@ -257,7 +257,7 @@ def _no_arguments(p: argparse.ArgumentParser) -> None:
 CORE_COMMANDS = (
     Command("plugins", "list the installed plugins and what each provides", _no_arguments, cmd_plugins),
     Command("schema", "print the reference of every scenario key (Markdown)", _no_arguments, cmd_schema),
-    Command("sensitivity", "run and analyse a sensitivity study (study, Saltelli/Sobol, Morris)",
+    Command("sensitivity", "run and analyse a sensitivity study (study, published design, Saltelli/Sobol, Morris)",
             _sensitivity_arguments, cmd_sensitivity,
             "Runs the samples of STUDY.toml that are not done yet (resumable), then writes indices.csv, "
             "second_order.csv and plots (see docs/sensitivity.md)."),

@@ -1,4 +1,4 @@
-"""The sensitivity methods — the study's regressions, Saltelli/Sobol, Morris — each a design and an estimator, registered by name."""
+"""The sensitivity methods — the study's regressions, the published design, Saltelli/Sobol, Morris — each a design and an estimator, registered by name."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 
 from poroframe.errors import ScenarioError
 from poroframe.studies import ranges
+from poroframe.studies.sensitivity import published
 
 STUDY_DELTA = (-0.95, 9.0)          # the study's perturbation range (relative)
 
@@ -107,6 +108,27 @@ def study_analyse(study, X, labels, Y, base, where: str = "") -> Indices:
     return Indices(rows, [{"pair": f"{a}:{b}", "S2": v} for (a, b), v in fit["S2"].items()])
 
 
+# ----------------------------------------------------------------------------- the published design
+def published_design(study, base: Sequence[float]):
+    """The runs of the study's design file after REF, whose values must be the base point's."""
+    d = study.design
+    bad = [n for n, v, b in zip(study.names, d.values[0], base) if abs(v - b) > published.SAME * abs(b)]
+    if bad:
+        raise ScenarioError(str(d.source), "REF", f"REF's {', '.join(bad)} differ from the base point "
+                            f"({', '.join(f'{n} = {b:g}' for n, b in zip(study.names, base))}, × the "
+                            "design's scale): the relative variations would not be about the base run")
+    return list(d.values[1:]), list(d.labels[1:])
+
+
+def published_analyse(study, X, labels, Y, base, where: str = "") -> Indices:
+    """The published estimator (with the written variations if ``[design] written_variations``)
+    and least squares, on the same runs (poroframe.studies.sensitivity.published)."""
+    rows, second = published.estimate(study.design, study.names, Y, study.written_variations)
+    runs = {r.get("parameter", r.get("pair")): r.pop("runs") for r in rows + second}   # rows: numbers only
+    return Indices(rows, second, {"written_variations": study.written_variations, "completed_runs_of": runs,
+                                  "design_file": str(study.design.source)})
+
+
 # ----------------------------------------------------------------------------- SALib methods
 def blocks(n_rows: int, size: int, Y: np.ndarray) -> np.ndarray:
     """Mask of the rows in complete blocks (no NaN) of ``size`` consecutive rows."""
@@ -176,4 +198,6 @@ METHODS = {m.name: m for m in (
     Method("saltelli", "Saltelli sampling, Sobol indices with confidence intervals (SALib)",
            saltelli_design, saltelli_analyse),
     Method("morris", "Morris elementary effects, the cheap screening (SALib)", morris_design, morris_analyse),
+    Method("published", "the published design read from a file ([design]), the published estimator "
+           "and least squares on its runs (Lavigne et al. section 2.7)", published_design, published_analyse),
 )}

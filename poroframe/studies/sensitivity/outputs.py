@@ -47,7 +47,8 @@ def plot(out: Path, rows: list[dict], second: list[dict], title: str) -> None:
 
 
 def _bars(plt, path: Path, names, rows, title: str) -> None:
-    keys = [k for k in ("S1", "ST", "mu_star", "S1_second_order_fit", "S1_pce", "ST_pce") if k in rows[0]]
+    keys = [k for k in ("S1", "ST", "mu_star", "S1_second_order_fit", "S1_true_x", "S1_ls", "S1_pce", "ST_pce")
+            if k in rows[0]]
     fig, ax = plt.subplots(figsize=(1.2 + 1.1 * len(names) * len(keys) / 2, 3.2))
     width = 0.8 / len(keys)
     for k, key in enumerate(keys):

@@ -12,6 +12,7 @@ from poroframe.studies import overrides, ranges
 from poroframe.studies.scheduler import Scheduler, parse as parse_scheduler
 from poroframe.studies.ranges import ParameterRange
 from poroframe.studies.sensitivity.methods import METHODS
+from poroframe.studies.sensitivity.published import Design, read_design
 from poroframe.studies.sensitivity.quantity import QUANTITY
 
 STUDY = (
@@ -32,7 +33,14 @@ STUDY = (
               "completed runs, of total degree up to this (chosen by leave-one-out error; 0: none)", int, 0, 8),
 )
 STUDY_EXTRA = ("set",)
-TABLES = ("study", "parameters", "quantities", "scheduler")
+TABLES = ("study", "parameters", "quantities", "scheduler", "design")
+DESIGN = (      # [design]: the published method's runs (poroframe.studies.sensitivity.published)
+    Parameter("file", "-", REQUIRED, "the design file (CSV: a run per row, absolute values as written), "
+              "relative to the study file", Path),
+    Parameter("written_variations", "-", False, "the published estimator uses the relative variations "
+              "as the published implementation wrote them (the file's written_x column)", bool),
+)
+DESIGN_EXTRA = ("scale", "coupled")
 PARAMETER = ranges.schema("base", "base value (default: the scenario's)",
                           "sample log10 of the value uniformly (for permeabilities)")
 
@@ -49,6 +57,8 @@ class Study:
     quantities: dict
     quantity: str
     scheduler: Scheduler = Scheduler()
+    design: Design | None = None
+    written_variations: bool = False
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -80,7 +90,28 @@ def load(path: Path) -> Study:
     if quantity not in quantities:
         raise ScenarioError(where, "study.quantity", f"unknown quantity {quantity!r}; defined: {', '.join(quantities)}")
     where_runs = parse_scheduler(raw.get("scheduler"), where, table["ranks"])
-    return Study(path, table, scenario, sets, parameters, quantities, quantity, where_runs)
+    design, written = _design(raw, table["method"], parameters, where)
+    return Study(path, table, scenario, sets, parameters, quantities, quantity, where_runs, design, written)
+
+
+def _design(raw: dict, method: str, parameters, where: str) -> tuple[Design | None, bool]:
+    """The ``[design]`` table and its file: required by method ``published``, refused by others."""
+    if (method == "published") != ("design" in raw):
+        raise ScenarioError(where, "design", "method 'published' needs a [design] table (file = the runs), "
+                            "and only it takes one")
+    if method != "published":
+        return None, False
+    t = validate_table(DESIGN, raw["design"], where, "design", extra=DESIGN_EXTRA)
+    names = [p.name for p in parameters]
+    scale, coupled = t.get("scale", {}), t.get("coupled", [])
+    if not isinstance(scale, dict) or any(k not in names or isinstance(v, bool) or not isinstance(v, (int, float))
+                                          or not v > 0 for k, v in scale.items()):
+        raise ScenarioError(where, "design.scale", f"expected a table NAME = factor > 0 with NAME one of "
+                            f"{', '.join(names)} (the scenario value is factor × the design file's)")
+    if not isinstance(coupled, list) or any(c not in names for c in coupled) or len(coupled) >= len(names):
+        raise ScenarioError(where, "design.coupled", f"expected a list of parameters among {', '.join(names)} "
+                            "set by the design but not analysed (at least one left analysed)")
+    return read_design(t["file"], parameters, scale, coupled), t["written_variations"]
 
 
 def base_values(study: Study, registry) -> list[float]:
