@@ -94,13 +94,15 @@ def iterations_table(rows: list[dict]) -> str:
     for r in rows:
         lines.append(f"| {r['mesh']} | {r['ranks']} | {r['cells']} | {r['unknowns']} | {r['newton_per_step']:.2f} | "
                      f"{r['krylov_per_newton']:.1f} | {r['pc_builds']} | {r['step_s']:.2f} | "
-                     f"{r['peak_memory_mb']:.0f} |")
-    ones = [r for r in rows if r["ranks"] == 1]
-    k = [r["krylov_per_newton"] for r in ones]
+                     f"{r['peak_memory_mb'] / r['ranks']:.0f} |")
+    k = sorted(r["krylov_per_newton"] for r in rows)
+    middle = k[len(k) // 2]
     lines.append("")
-    lines.append(f"Krylov iterations per Newton iteration on 1 rank: {min(k):.1f} to {max(k):.1f} over "
-                 f"{min(r['cells'] for r in ones)} to {max(r['cells'] for r in ones)} cells "
-                 f"(spread {100 * (max(k) - min(k)) / min(k):.0f} % of the smallest).")
+    lines.append(f"Krylov iterations per Newton iteration: {k[0]:.1f} to {k[-1]:.1f} over "
+                 f"{min(r['cells'] for r in rows)} to {max(r['cells'] for r in rows)} cells on 1 and 2 ranks, "
+                 f"{100 * (k[0] / middle - 1):+.0f} % to {100 * (k[-1] / middle - 1):+.0f} % of the median "
+                 f"{middle:.1f}. Peak memory per rank: the run's peak resident memory summed over ranks, "
+                 "divided by the ranks.")
     weak = {(r["mesh"], r["ranks"]): r for r in rows}
     a, b = weak.get(("s=0.6", 1)), weak.get(("s=0.45", 2))
     if a and b:
@@ -127,7 +129,7 @@ def protocol_table(r: dict) -> str:
     return ("| mesh | ranks | unknowns | overrides | status | steps | Newton | Krylov | wall [s] | "
             "peak memory per rank [MB] |\n|---|---|---|---|---|---|---|---|---|---|\n"
             f"| {r['mesh']} | {r['ranks']} | {r['unknowns']} | {r['overrides'] or '—'} | {r['status']} | {r['steps']} | "
-            f"{r['newton']} | {r['krylov']} | {r['wall_s']:.0f} | {r['peak_memory_mb']:.0f} |\n")
+            f"{r['newton']} | {r['krylov']} | {r['wall_s']:.0f} | {r['peak_memory_mb'] / r['ranks']:.0f} |\n")
 
 
 def write(rows: list[dict], name: str, markdown: str) -> None:

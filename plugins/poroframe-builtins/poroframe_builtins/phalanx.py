@@ -65,9 +65,10 @@ EXPONENT = 2.7       # cells ∝ factor^-EXPONENT between the default sizes and 
 
 
 def check_size_request(p, source) -> None:
-    """At most one of ``refinement`` and ``target_cells``, only for a generated mesh."""
-    level, target = p["refinement"], p["target_cells"]
-    if 0 < p["size_edge"] < 1e-5:
+    """At most one of ``refinement`` and ``target_cells``, only for a generated mesh (``p`` may
+    hold only some keys: the others at their defaults)."""
+    level, target = p.get("refinement", 0), p.get("target_cells", 0)
+    if 0 < p.get("size_edge", 0.0) < 1e-5:
         raise ScenarioError(source, "geometry.size_edge", f"value {p['size_edge']!r} is out of range; "
                             "allowed: 0 (no rim refinement) or a float in [1e-05, 0.01] [m]")
     if 0 < target < MIN_TARGET:
