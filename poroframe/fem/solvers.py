@@ -27,7 +27,9 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                2, between 1e-10 and ``linear_rtol_max``); the AMG hierarchies are kept across
                iterations and steps and rebuilt under the ``lagged`` rules.
 ``auto``       ``chord`` on a mesh of fewer than :data:`AUTO_CELLS` cells, ``fieldsplit`` on bigger
-               ones (the crossover measured in benchmarks/results/solver_scalability.md); the
+               ones (benchmarks/results/scaling_refined.md: on the 35k-cell refined mesh both take
+               ~15 s/step on 2 ranks, fieldsplit with 2.6× less memory and a better speed-up; on
+               the 1.7k-cell shipped meshes chord is several times faster); the
                preset used is recorded in run.json.
 =============  ====================================================================================
 
@@ -42,7 +44,8 @@ from typing import Any, Callable, Mapping
 
 PRESETS = ("direct", "lagged", "chord", "fieldsplit")
 AUTO = "auto"
-AUTO_CELLS = 10_000   # cells from which ``auto`` takes fieldsplit (benchmarks/results/solver_scalability.md)
+AUTO_CELLS = 10_000   # cells from which ``auto`` takes fieldsplit: below the measured speed crossover
+                      # (~35k cells), for memory (benchmarks/results/scaling_refined.md)
 
 # how the Newton solver keeps its preconditioner (see fem.Reuse)
 REUSE = {"direct": "none", "lagged": "preconditioner", "chord": "jacobian", "fieldsplit": "preconditioner"}
