@@ -24,7 +24,7 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                phases' preconditioner terms (the fixed-stress mass), and a constant per-block
                diagonal scaling, so that Krylov tolerances weigh every block alike. Inexact
                Newton: the Krylov tolerance follows the block residual (Eisenstat–Walker, choice
-               2, between 1e-10 and ``linear_rtol_max``); the AMG hierarchies are kept across
+               2, between ``linear_rtol`` and 0.1); the AMG hierarchies are kept across
                iterations and steps and rebuilt under the ``lagged`` rules.
 ``auto``       ``chord`` on a mesh of fewer than :data:`AUTO_CELLS` cells, ``fieldsplit`` on bigger
                ones (benchmarks/results/scaling_refined.md: on the 35k-cell refined mesh both take
