@@ -114,22 +114,106 @@ def iterations_table(rows: list[dict]) -> str:
 
 
 def protocol(args) -> dict:
-    out = Path(args.work) / f"protocol_r{args.ranks}"
+    """One full-protocol run, labelled ``--label``: its row replaces the row of that label in
+    solver_protocol.csv (the other configurations stay), its probes are kept as
+    solver_protocol_probes[_LABEL].csv, and every row's ldf_pct is compared with the reference
+    run's (solver_reference_probes.csv, see ``reference``) where that exists."""
+    name = "" if args.label == "default" else f"_{args.label}"
+    out = Path(args.work) / f"protocol{name}_r{args.ranks}"
     sets = mesh_sets("refined") + ['solver.preset="fieldsplit"'] + list(args.set)
     info = run(out, sets, args.ranks, args.fresh)
-    r = row("refined", args.ranks, info)
-    r["overrides"] = " ".join(args.set)
-    write([r], "solver_protocol", protocol_table(r) + f"\nMachine: {args.machine}.\n")
-    shutil.copy(out / "probes.csv", RESULTS / "solver_protocol_probes.csv")
+    r = {"label": args.label, **row("refined", args.ranks, info), "overrides": " ".join(args.set)}
+    shutil.copy(out / "probes.csv", RESULTS / f"solver_protocol_probes{name}.csv")
+    rows = [old for old in _read_rows("solver_protocol") if old.get("label", "default") != args.label] + [r]
+    for each in rows:
+        each.update(_against_reference(each.get("label", "default")))
+    write(rows, "solver_protocol", protocol_table(rows) + f"\nMachine: {args.machine}.\n" + REFERENCE_NOTE)
     print(json.dumps(r), flush=True)
     return r
 
 
-def protocol_table(r: dict) -> str:
-    return ("| mesh | ranks | unknowns | overrides | status | steps | Newton | Krylov | wall [s] | "
-            "peak memory per rank [MB] |\n|---|---|---|---|---|---|---|---|---|---|\n"
-            f"| {r['mesh']} | {r['ranks']} | {r['unknowns']} | {r['overrides'] or '—'} | {r['status']} | {r['steps']} | "
-            f"{r['newton']} | {r['krylov']} | {r['wall_s']:.0f} | {r['peak_memory_mb'] / r['ranks']:.0f} |\n")
+REFERENCE_NOTE = ("\nldf_pct against the time-converged reference on the same mesh "
+                  "(solver_reference_probes.csv: BDF2, probe tolerance 0.05 %-points, dt_max 10 s, Newton rtol 1e-7), "
+                  "interpolated linearly onto each run's accepted times after the stabilisation; "
+                  "RMSE and largest |error| in %-points.\n")
+
+
+def _read_rows(name: str) -> list[dict]:
+    path = RESULTS / f"{name}.csv"
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _ldf(path: Path) -> tuple[list[float], list[float]]:
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["ldf_pct"]]
+    return [float(r["time"]) for r in rows], [float(r["ldf_pct"]) for r in rows]
+
+
+def _against_reference(label: str) -> dict:
+    """RMSE and largest |error| of a run's ldf_pct against the reference run, %-points."""
+    name = "" if label == "default" else f"_{label}"
+    ref, run_ = RESULTS / "solver_reference_probes.csv", RESULTS / f"solver_protocol_probes{name}.csv"
+    if not (ref.exists() and run_.exists()):
+        return {"rmse_ldf_pct": "", "max_ldf_pct": ""}
+    import numpy as np
+    tr, vr = _ldf(ref)
+    t, v = _ldf(run_)
+    t, v = np.array(t), np.array(v)
+    keep = (t >= tr[0]) & (t <= tr[-1])
+    e = v[keep] - np.interp(t[keep], tr, vr)
+    return {"rmse_ldf_pct": float(np.sqrt(np.mean(e ** 2))), "max_ldf_pct": float(np.max(np.abs(e)))}
+
+
+def reference(args) -> dict:
+    """The time-converged reference: the full protocol on the refined mesh with BDF2 and a small
+    probe tolerance (``--set`` overrides on top); resumable (checkpoints every 25 steps: the same
+    command continues an interrupted run); its probes are kept as solver_reference_probes.csv."""
+    out = Path(args.work) / f"reference_r{args.ranks}"
+    sets = (mesh_sets("refined") + ['solver.preset="fieldsplit"', *REFERENCE_SETS] + list(args.set))
+    info = _resume_or_run(out, sets, args.ranks)
+    if info["status"] == "completed":
+        shutil.copy(out / "probes.csv", RESULTS / "solver_reference_probes.csv")
+    print(json.dumps(row("refined", args.ranks, info)), flush=True)
+    return info
+
+
+REFERENCE_SETS = ['time.scheme="bdf2"', "time.adaptive=true", 'time.predictor="linear"',
+                  'time.error_probe="ldf_pct"', "time.probe_tolerance=0.05", "time.dt_max=10.0",
+                  "solver.rtol=1e-7", "solver.stol=1e-7", "checkpoint.every_steps=25", "checkpoint.keep=1"]
+
+
+def _resume_or_run(out: Path, sets: list[str], ranks: int) -> dict:
+    info_path = out / "run.json"
+    if info_path.exists() and json.loads(info_path.read_text())["status"] == "completed":
+        return json.loads(info_path.read_text())
+    resume = (out / "checkpoints").exists()
+    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(SCENARIO), "--quiet", "--out", str(out)]
+    if resume:
+        cmd = [sys.executable, "-m", "poroframe.cli", "run", "--resume", str(out), "--quiet"]
+    for s in ([] if resume else [q for q in QUIET if not q.startswith("checkpoint")] + sets):
+        cmd += ["--set", s]
+    if ranks > 1:
+        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        print(proc.stderr[-3000:], file=sys.stderr)
+    return json.loads(info_path.read_text())
+
+
+def protocol_table(rows: list[dict]) -> str:
+    lines = ["| label | ranks | unknowns | overrides | status | steps | Newton | Krylov | wall [s] | "
+             "peak memory per rank [MB] | ldf_pct RMSE [%-pt] | max [%-pt] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        rmse, top = r.get("rmse_ldf_pct", ""), r.get("max_ldf_pct", "")
+        lines.append(f"| {r.get('label', 'default')} | {r['ranks']} | {r['unknowns']} | {r['overrides'] or '—'} | "
+                     f"{r['status']} | {r['steps']} | {r['newton']} | {r['krylov']} | {float(r['wall_s']):.0f} | "
+                     f"{float(r['peak_memory_mb']) / int(r['ranks']):.0f} | "
+                     f"{'' if rmse == '' else f'{float(rmse):.3f}'} | {'' if top == '' else f'{float(top):.3f}'} |")
+    return "\n".join(lines) + "\n"
 
 
 def write(rows: list[dict], name: str, markdown: str) -> None:
@@ -148,15 +232,18 @@ def main(argv=None):
     a = sub.add_parser("iterations")
     a.add_argument("--end", type=float, default=10.0)
     p = sub.add_parser("protocol")
-    p.add_argument("--ranks", type=int, default=2)
-    p.add_argument("--set", action="append", default=[])
-    for q in (a, p):
+    p.add_argument("--label", default="default", help="names the configuration's row")
+    r = sub.add_parser("reference")
+    for q in (p, r):
+        q.add_argument("--ranks", type=int, default=2)
+        q.add_argument("--set", action="append", default=[])
+    for q in (a, p, r):
         q.add_argument("--work", default="/tmp/poroframe-solver")
         q.add_argument("--fresh", action="store_true")
         q.add_argument("--machine", default="this 2-core machine, nothing else running",
                        help="how the machine was used while measuring (written under the table)")
     args = parser.parse_args(argv)
-    return iterations(args) if args.what == "iterations" else protocol(args)
+    return {"iterations": iterations, "protocol": protocol, "reference": reference}[args.what](args)
 
 
 if __name__ == "__main__":

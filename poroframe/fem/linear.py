@@ -90,12 +90,16 @@ class ForcingTerm:
     """The inexact-Newton Krylov tolerance η_k of Eisenstat and Walker (1996), choice 2:
     η_k = γ (r_k / r_{k−1})^α with the safeguard max(η_k, γ η_{k−1}^α) when γ η_{k−1}^α > 0.1,
     within [``minimum``, ``maximum``]; r is the Newton solver's block-scaled residual. The first
-    iteration of a solve uses ``initial``."""
+    iteration of a solve uses ``initial``. With ``target`` (the Newton tolerance on r) η_k is
+    also at least ``margin``·target/r_k (Kelley 1995, §6.3): a linear solve never reduces the
+    residual far below the level at which Newton stops, so the last iteration is not
+    oversolved."""
 
     def __init__(self, minimum: float, maximum: float = 0.1, initial: float = 1e-3,
-                 gamma: float = 0.9, alpha: float = 1.618):
+                 gamma: float = 0.9, alpha: float = 1.618, target: float = 0.0, margin: float = 0.1):
         self.minimum, self.maximum, self.initial = minimum, maximum, initial
         self.gamma, self.alpha = gamma, alpha
+        self.target, self.margin = target, margin
         self._r: float | None = None
         self._eta = initial
 
@@ -108,6 +112,7 @@ class ForcingTerm:
             guard = self.gamma * self._eta ** self.alpha
             if guard > 0.1:
                 eta = max(eta, guard)
+        if self.target > 0 and r > 0:
+            eta = max(eta, self.margin * self.target / r)
         self._r, self._eta = r, float(np.clip(eta, self.minimum, self.maximum))
         return self._eta
-

@@ -234,7 +234,7 @@ class Problem:
                                 max_iterations=s["max_iterations"],
                                 force_iteration=s["force_iteration"], reuse=reuse,
                                 splits=splits, divergence=s["divergence"], J=J, P=P, scaling=block,
-                                forcing=linear.ForcingTerm(s["linear_rtol"]) if block else None)
+                                forcing=linear.ForcingTerm(s["linear_rtol"], target=s["rtol"]) if block else None)
 
     def _row_combinations(self) -> list:
         """The selected phases' row combinations, checked: both fields present with the same

@@ -5,11 +5,13 @@ Adaptive control (``[time] adaptive = true``): after an accepted step Δt is mul
 ``error_tolerance`` > 0 — set by the error estimate e alone (the largest relative difference per
 field between the solution and its linear extrapolation from the two previous steps, a
 measure of the local truncation error of backward Euler, O(Δt²)):
-Δt_new = Δt·clamp(0.9·√(tol/e), cutback, growth); a step with e > 2·tol is redone with that Δt.
+Δt_new = Δt·clamp(0.9·√(tol/e), cutback, growth); a step with e > 2·tol is redone with
+Δt·max(0.9·√(tol/e), 0.2) (the estimate's own factor: one redo, not a chain of halvings, when a
+ramp starts after a long hold).
 With ``error_probe`` (and ``probe_tolerance`` in the probe's unit) e is instead the local error
 of that probe per step (:class:`ProbeError`, Milne's device), O(Δt^(p+1)) for the scheme of
 order p that made the step: Δt_new = Δt·clamp(0.9·(tol/e)^(1/(p+1)), cutback, growth), and a
-step with e > 2·tol is redone. The error at the end is not bounded by tol: local errors add
+step with e > 2·tol is redone with Δt·max(0.9·(tol/e)^(1/(p+1)), 0.2). The error at the end is not bounded by tol: local errors add
 up where the probe's dynamics do not damp them (at most about the number of steps times tol);
 on Terzaghi's column, strongly damped, the probe's largest error against a time-converged
 reference was 5x tol with BDF2 and 12x with backward Euler (tests/run/test_stepping.py). A
@@ -26,6 +28,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Iterable, Mapping
+
+
+REJECTION_LIMIT = 0.2   # the smallest factor by which a step rejected by its error is shortened
 
 
 @dataclass(frozen=True)
@@ -121,7 +126,9 @@ class TimeStepper:
             ratio = 0.9 * (math.sqrt(q) if order == 1 else q ** (1.0 / (order + 1)))   # sqrt: as before
             factor = min(factor, max(self.c.cutback, min(self.c.growth, ratio)))
             if error > 2 * tol and dt > self.c.dt_min * (1 + 1e-9):
-                self._dt = max(self.c.dt_min, dt * factor)
+                # redone with the estimate's own factor, down to REJECTION_LIMIT (not held to
+                # cutback): the first step into a ramp after a long hold is often 5-10x too long
+                self._dt = max(self.c.dt_min, dt * max(REJECTION_LIMIT, min(ratio, self.c.growth)))
                 self.rejected += 1
                 return False
         # a step shortened to land on a must-point does not shrink the next proposal

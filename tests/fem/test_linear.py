@@ -120,6 +120,23 @@ def test_forcing_term_follows_eisenstat_walker_choice_2():
     assert f.next(0, 5.0) == 1e-3                 # a new solve starts again
 
 
+def test_forcing_term_does_not_oversolve_the_last_newton_iteration():
+    """With the Newton tolerance as target, η ≥ margin·target/r (Kelley): near convergence the
+    Krylov tolerance is loosened to what Newton still needs, never tightened."""
+    plain = ForcingTerm(minimum=1e-8, maximum=0.1, initial=1e-3)
+    kept = ForcingTerm(minimum=1e-8, maximum=0.1, initial=1e-3, target=1e-6, margin=0.1)
+    for f in (plain, kept):
+        f.next(0, 1.0)
+    assert plain.next(1, 1e-5) == pytest.approx(max(0.9 * 1e-5 ** 1.618, 1e-8))
+    assert kept.next(1, 1e-5) == pytest.approx(0.1 * 1e-6 / 1e-5)       # the safeguard decides
+    far = ForcingTerm(minimum=1e-8, maximum=0.1, initial=1e-3, target=1e-6)
+    far.next(0, 1.0)
+    assert far.next(1, 0.05) == pytest.approx(0.9 * 0.05 ** 1.618)       # far from it: EW as before
+    capped = ForcingTerm(minimum=1e-8, maximum=0.1, initial=1e-3, target=1e-6)
+    capped.next(0, 1.0)
+    assert capped.next(1, 1e-7) == 0.1                                   # never above the maximum
+
+
 def test_the_displacement_split_is_nodal():
     """Interleaved x, y dofs: the IS gets block size 2 (AMG aggregates nodes)."""
     comm = MPI.COMM_SELF

@@ -99,6 +99,18 @@ def test_probe_control_exponent_follows_the_schemes_order(order):
     assert s.propose()[1] == pytest.approx(1.2 * 0.9 * (1 / 2.01) ** (1 / (order + 1)), rel=1e-12)
 
 
+def test_a_step_far_too_long_is_redone_once_with_the_estimates_factor():
+    """e = 30·tol (BDF2): redone with 0.9·(1/30)^(1/3) ≈ 0.29 of Δt, not the failed-solve cutback
+    0.5 (which would need a second redo); e = 1e6·tol: at most 5x shorter."""
+    c = StepControl(0.0, 100.0, 10.0, adaptive=True, probe_tolerance=0.5, cutback=0.5, dt_max=100.0)
+    s = TimeStepper(c)
+    s.propose()
+    assert not s.accept(2, 30 * 0.5, 2)
+    assert s.propose()[1] == pytest.approx(10.0 * 0.9 * (1 / 30) ** (1 / 3), rel=1e-12)
+    assert not s.accept(2, 1e6 * 0.5, 2)
+    assert s.propose()[1] == pytest.approx(10.0 * 0.9 * (1 / 30) ** (1 / 3) * 0.2, rel=1e-12)
+
+
 # Terzaghi's column, 40 s on 10 cells, probe control on p_bottom [Pa]
 TERZAGHI = ["time.end=40", "geometry.cells_y=10", "output.every=0", "output.plot=false", "output.fields=[]"]
 PROBE_CONTROL = ["time.adaptive=true", 'time.error_probe="p_bottom"']
