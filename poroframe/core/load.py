@@ -45,6 +45,17 @@ class Curve:
         """The times at which the curve changes character (for step control)."""
         return tuple(sorted(set(self.times)))
 
+    @property
+    def onsets(self) -> tuple[float, ...]:
+        """The times at which the curve leaves a constant stretch (held before its first point,
+        or equal values at two successive points) to change: where a load starts to move."""
+        out = []
+        for i in range(len(self.times) - 1):
+            held = i == 0 or self.values[i - 1] == self.values[i]
+            if held and self.values[i + 1] != self.values[i] and self.times[i + 1] > self.times[i]:
+                out.append(self.times[i])
+        return tuple(out)
+
     @staticmethod
     def constant(value: float) -> "Curve":
         return Curve((0.0,), (float(value),))

@@ -29,7 +29,7 @@ from poroframe.run import schemes
 from poroframe.run.signals import StopOnSignal, StopSignals
 from poroframe.run.slices import Slices, check_planes
 from poroframe.run.statistics import Statistics
-from poroframe.run.stepping import StepControl, TimeStepper, must_points
+from poroframe.run.stepping import StepControl, TimeStepper, must_points, onsets
 
 __all__ = ["Accumulate", "Relative", "check", "check_petsc", "default_out", "petsc_options", "resume_run", "run"]
 
@@ -178,7 +178,7 @@ def _build(s: _Setting, parts: _Parts, signals: StopSignals, geometry: Geometry)
     parts.slices = Slices(problem, model, s.out / "slices")
     parts.fields = FieldOutput(problem, model, results.fields_dir, lifecycle.fields_suffix(results))
     tm = s.scenario.time
-    stepper = TimeStepper(StepControl.from_time_table(tm), must_points(s.scenario))
+    stepper = TimeStepper(StepControl.from_time_table(tm), must_points(s.scenario), onsets(s.scenario))
     writer = CheckpointWriter(s.out, checkpoint.Schedule.from_table(s.scenario.checkpoint), problem, geometry,
                               _manifest(s), s.statistics, comm)
     observers = [probes, parts.fields, parts.slices, s.statistics, Progress(stepper, comm, s.quiet),

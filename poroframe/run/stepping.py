@@ -17,6 +17,10 @@ on Terzaghi's column, strongly damped, the probe's largest error against a time-
 reference was 5x tol with BDF2 and 12x with backward Euler (tests/run/test_stepping.py). A
 per-unit-step control (e·(end − start)/Δt held to tol) would bound that sum but took 2-40x
 more steps there, the errors being damped.
+Where a load curve starts to move after a constant stretch (:func:`onsets`) the next step
+restarts from ``dt``: an estimate made from the quiet stretch before misses the onset's error
+(on the phalanx at probe tolerance 0.4 this cut the ldf_pct error of the full protocol from 1.5
+to 0.85 %-points RMS for 7 % more steps, benchmarks/results/solver_protocol.md).
 A step whose Newton solve fails is redone with Δt·cutback, down to ``dt_min``. Every
 must-point (the breakpoints of the load curves, the end of the stabilisation, the reference
 times of relative probes, the end) is landed on exactly: the step before one is stretched by
@@ -48,6 +52,7 @@ class StepControl:
     easy_newton: int = 3
     error_tolerance: float = 0.0
     probe_tolerance: float = 0.0     # [the error probe's unit]; > 0: the error is a probe's
+    restart_at_onsets: bool = True   # restart from dt where a load starts to move
 
     def __post_init__(self):
         # 0 means: dt/1024 for dt_min, no limit (the whole interval) for dt_max
@@ -60,7 +65,8 @@ class StepControl:
     def from_time_table(cls, time: Mapping) -> "StepControl":
         return cls(time["start"], time["end"], time["dt"], time["adaptive"], time["dt_min"],
                    time["dt_max"], time["growth"], time["cutback"], time["easy_newton"],
-                   time["error_tolerance"], time.get("probe_tolerance", 0.0))
+                   time["error_tolerance"], time.get("probe_tolerance", 0.0),
+                   time.get("restart_at_onsets", True))
 
     @property
     def tolerance(self) -> float:
@@ -71,7 +77,7 @@ class StepControl:
 class TimeStepper:
     """Proposes the next (t, Δt) and learns from how each step went."""
 
-    def __init__(self, control: StepControl, must_points: Iterable[float] = ()):
+    def __init__(self, control: StepControl, must_points: Iterable[float] = (), onsets: Iterable[float] = ()):
         self.c = control
         self.t = control.start
         self.step = 0
@@ -80,6 +86,7 @@ class TimeStepper:
         self._tiny = 1e-12 * max(span, abs(control.end))
         points = {control.end, *must_points} if control.adaptive else {control.end}
         self._must = sorted(p for p in points if control.start + self._tiny < p <= control.end)
+        self._onsets = sorted(set(onsets)) if control.adaptive and control.restart_at_onsets else []
         self._dt = min(control.dt, control.dt_max) if control.adaptive else control.dt
         self._n_fixed = max(1, math.ceil(span / control.dt - 1e-9))
         self._pending: tuple[float, float] | None = None
@@ -134,8 +141,15 @@ class TimeStepper:
         # a step shortened to land on a must-point does not shrink the next proposal
         base = max(dt, self._dt) if factor >= 1 else dt
         self._dt = min(self.c.dt_max, max(self.c.dt_min, base * factor))
+        if self._is_onset(t_new):
+            # a load starts to move: restart from dt (an estimate from the quiet stretch before
+            # misses the onset's error: 1.5 %-points RMS of ldf_pct at tolerance 0.4 on the phalanx)
+            self._dt = min(self._dt, max(self.c.dt_min, self.c.dt))
         self.t, self.step = t_new, self.step + 1
         return True
+
+    def _is_onset(self, t: float) -> bool:
+        return any(abs(t - o) <= self._tiny for o in self._onsets)
 
     def state(self) -> dict:
         """What a checkpoint keeps between two steps (JSON-able, floats exact)."""
@@ -154,6 +168,12 @@ class TimeStepper:
         self._dt = max(self.c.dt_min, dt * self.c.cutback)
         self.rejected += 1
         return True
+
+
+def onsets(scenario) -> list[float]:
+    """Times at which a load curve starts to move after a constant stretch: an adaptive run
+    restarts its step from ``dt`` there."""
+    return [t for curve in scenario.curves.values() for t in curve.onsets]
 
 
 def must_points(scenario) -> list[float]:

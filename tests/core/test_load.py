@@ -34,3 +34,14 @@ def test_value_scales_and_breakpoints():
     v = Value(Curve((0.0, 1.0), (0.0, 2.0)), scale=-3.0)
     assert v(0.5) == pytest.approx(-3.0)
     assert Curve((0.0, 5.0, 5.0, 7.0), (0, 1, 2, 2)).breakpoints == (0.0, 5.0, 7.0)
+
+
+def test_onsets_are_where_a_curve_leaves_a_constant_stretch():
+    """The LDF protocol's shape: rest, ramp up, hold, ramp down, rest, ramp up."""
+    protocol = Curve((0.0, 5.0, 27.0, 85.0, 109.0, 172.0, 192.0), (0, 0, 15800, 15800, 0, 0, 15800),
+                     "half_cosine")
+    assert protocol.onsets == (5.0, 85.0, 172.0)
+    assert Curve((0.0, 5.0), (0.0, 4000.0)).onsets == (0.0,)     # held before its first point
+    assert Curve((0.0, 1.0, 2.0), (0.0, 1.0, 2.0)).onsets == (0.0,)   # a ramp that keeps ramping
+    assert Curve.constant(3.0).onsets == ()
+    assert Curve((0.0, 5.0, 5.0), (1.0, 1.0, 2.0), "step").onsets == ()   # a jump is no ramp

@@ -161,3 +161,18 @@ def test_bad_time_keys_are_named(key, value, message):
     with pytest.raises(ScenarioError) as e:
         sc.load(SCENARIOS / "terzaghi_column.toml", registry, sets)
     assert message in str(e.value) and f"time.{key}" in str(e.value)
+
+
+def test_an_adaptive_run_restarts_from_dt_where_a_load_starts_to_move():
+    """Grown to dt_max over a hold, the step after the onset of a ramp is dt again, then grows."""
+    c = StepControl(0.0, 100.0, 1.0, adaptive=True, probe_tolerance=0.5, growth=2.0, dt_max=16.0)
+    s = TimeStepper(c, must_points=[50.0], onsets=[50.0])
+    while s.t < 50.0 - 1e-9:
+        s.propose()
+        assert s.accept(1, 1e-9, 2)          # a quiet hold: the step grows to dt_max
+    assert s.t == 50.0
+    assert s.propose()[1] == 1.0
+    s.accept(1, 1e-9, 2)
+    assert s.propose()[1] == 2.0
+    fixed = TimeStepper(StepControl(0.0, 100.0, 1.0), onsets=[50.0])   # not adaptive: no effect
+    assert fixed.propose() == (1.0, 1.0)
