@@ -127,10 +127,21 @@ def protocol(args) -> dict:
     rows = [old for old in _read_rows("solver_protocol") if old.get("label", "default") != args.label] + [r]
     for each in rows:
         each.update(_against_reference(each.get("label", "default")))
-    write(rows, "solver_protocol", protocol_table(rows) + f"\nMachine: {args.machine}.\n" + REFERENCE_NOTE)
+    notes = "".join(f"- {each.get('label', 'default')}: {ROW_NOTES[each.get('label', 'default')]}\n"
+                    for each in rows if each.get("label", "default") in ROW_NOTES)
+    write(rows, "solver_protocol", protocol_table(rows) + f"\nMachine: {args.machine}.\n" + REFERENCE_NOTE
+          + ("\nCode of each row:\n" + notes if notes else ""))
     print(json.dumps(r), flush=True)
-    return r
+    return r        # with its error against the reference (updated in place above)
 
+
+# what code each labelled row ran (the rows of earlier versions are kept, not rerun)
+ROW_NOTES = {
+    "bdf2-0.4": "commit 4878eae: Eisenstat-Walker without the safeguard, rejected steps halved, no restart at load onsets",
+    "inexact": "commit 1cbe9e5 with its Kelley safeguard; rejected steps halved, no restart at load onsets",
+    "fast": "commit c5d0a74 and later: safeguard, rejections by the estimate's factor, restart at load onsets",
+    "fast-0.2": "as fast, probe tolerance 0.2",
+}
 
 REFERENCE_NOTE = ("\nldf_pct against the time-converged reference on the same mesh "
                   "(solver_reference_probes.csv: BDF2, probe tolerance 0.05 %-points, dt_max 10 s, Newton rtol 1e-7), "
@@ -179,6 +190,10 @@ def reference(args) -> dict:
     print(json.dumps(row("refined", args.ranks, info)), flush=True)
     return info
 
+
+# the fastest configuration measured within 1 %-point RMS of the reference (solver_protocol.md)
+FAST = ['time.scheme="bdf2"', "time.adaptive=true", 'time.predictor="linear"', 'time.error_probe="ldf_pct"',
+        "time.probe_tolerance=0.3", "time.dt_max=20.0", "solver.rtol=1e-5", "solver.stol=1e-5"]
 
 REFERENCE_SETS = ['time.scheme="bdf2"', "time.adaptive=true", 'time.predictor="linear"',
                   'time.error_probe="ldf_pct"', "time.probe_tolerance=0.05", "time.dt_max=10.0",

@@ -144,3 +144,28 @@ def test_space_time_report():
     assert all(np.isfinite(r["rmse"]) for r in out["rows"] if r["set"] in refs and r["status"] == "completed")
     text = (st.RESULTS.parent / "space_time.md").read_text()
     assert "does NOT meet" not in text
+
+
+def test_step_control():
+    """Probe step control over the full protocol, default mesh (about 6 minutes): restarting at
+    the load onsets is what brings tolerance 0.4 inside 1 %-point RMS; the reference's settings
+    are within 0.2 of the truth."""
+    from benchmarks import step_control
+
+    rows = {r["label"]: r for r in step_control.main([])}
+    assert all(r["status"] == "completed" for r in rows.values())
+    assert rows["probe-0.05"]["rmse_ldf_pct"] < 0.2
+    assert rows["probe-0.4"]["rmse_ldf_pct"] < 1.0 < rows["probe-0.4-no-onsets"]["rmse_ldf_pct"]
+
+
+def test_solver_protocol_refined():
+    """The refined mesh's full Set1 protocol (about 20 minutes) against its time-converged
+    reference (about 45 minutes, resumable): peak memory under 1 GB per rank, ldf_pct within
+    1 %-point RMS of the reference."""
+    from benchmarks import solver_scalability
+
+    info = solver_scalability.main(["reference"])
+    assert info["status"] == "completed"
+    r = solver_scalability.main(["protocol", "--label", "fast", *[f"--set={s}" for s in solver_scalability.FAST]])
+    assert r["status"] == "completed" and r["peak_memory_mb"] / r["ranks"] < 1000
+    assert r["rmse_ldf_pct"] < 1.0
