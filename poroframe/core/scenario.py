@@ -61,7 +61,7 @@ TIME = (
               "step, in the unit probes.csv reports it in (% for a relative probe); a step with twice "
               "this error is redone (the error at the end may be several times larger: see "
               "poroframe.run.stepping)", float, 0.0, None),
-    Parameter("restart_at_onsets", "-", True, "adaptive only: restart Δt from dt where a load curve "
+    Parameter("restart_at_onsets", "-", True, "with error_probe only: restart Δt from dt where a load curve "
               "starts to move after a constant stretch (an error estimate from the quiet stretch "
               "misses a long first step into a ramp)", bool),
 )

@@ -17,8 +17,8 @@ on Terzaghi's column, strongly damped, the probe's largest error against a time-
 reference was 5x tol with BDF2 and 12x with backward Euler (tests/run/test_stepping.py). A
 per-unit-step control (e·(end − start)/Δt held to tol) would bound that sum but took 2-40x
 more steps there, the errors being damped.
-Where a load curve starts to move after a constant stretch (:func:`onsets`) the next step
-restarts from ``dt``: an estimate made from the quiet stretch before misses the onset's error
+With probe control, where a load curve starts to move after a constant stretch
+(:func:`onsets`) the next step restarts from ``dt``: an estimate made from the quiet stretch before misses the onset's error
 (on the phalanx at probe tolerance 0.4 this cut the ldf_pct error of the full protocol from 1.5
 to 0.85 %-points RMS for 7 % more steps, benchmarks/results/solver_protocol.md).
 A step whose Newton solve fails is redone with Δt·cutback, down to ``dt_min``. Every
@@ -86,7 +86,10 @@ class TimeStepper:
         self._tiny = 1e-12 * max(span, abs(control.end))
         points = {control.end, *must_points} if control.adaptive else {control.end}
         self._must = sorted(p for p in points if control.start + self._tiny < p <= control.end)
-        self._onsets = sorted(set(onsets)) if control.adaptive and control.restart_at_onsets else []
+        # with probe control only: the field estimate, relative to fields that start from rest at
+        # an onset, shortens those steps by itself (a restart there took 56 steps for 35)
+        restart = control.adaptive and control.restart_at_onsets and control.probe_tolerance > 0
+        self._onsets = sorted(set(onsets)) if restart else []
         self._dt = min(control.dt, control.dt_max) if control.adaptive else control.dt
         self._n_fixed = max(1, math.ceil(span / control.dt - 1e-9))
         self._pending: tuple[float, float] | None = None

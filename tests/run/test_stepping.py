@@ -176,3 +176,9 @@ def test_an_adaptive_run_restarts_from_dt_where_a_load_starts_to_move():
     assert s.propose()[1] == 2.0
     fixed = TimeStepper(StepControl(0.0, 100.0, 1.0), onsets=[50.0])   # not adaptive: no effect
     assert fixed.propose() == (1.0, 1.0)
+    fields = TimeStepper(StepControl(0.0, 100.0, 1.0, adaptive=True, error_tolerance=0.1, growth=2.0,
+                                     dt_max=16.0), must_points=[50.0], onsets=[50.0])
+    while fields.t < 50.0 - 1e-9:
+        fields.propose()
+        fields.accept(1, 1e-9)
+    assert fields.propose()[1] == 16.0       # the field estimate: no restart (it shortens by itself)
