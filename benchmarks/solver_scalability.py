@@ -193,7 +193,7 @@ def reference(args) -> dict:
 
 # the fastest configuration measured within 1 %-point RMS of the reference (solver_protocol.md)
 FAST = ['time.scheme="bdf2"', "time.adaptive=true", 'time.predictor="linear"', 'time.error_probe="ldf_pct"',
-        "time.probe_tolerance=0.3", "time.dt_max=20.0", "solver.rtol=1e-5", "solver.stol=1e-5"]
+        "time.probe_tolerance=0.2", "time.dt_max=20.0", "solver.rtol=1e-5", "solver.stol=1e-5"]
 
 REFERENCE_SETS = ['time.scheme="bdf2"', "time.adaptive=true", 'time.predictor="linear"',
                   'time.error_probe="ldf_pct"', "time.probe_tolerance=0.05", "time.dt_max=10.0",

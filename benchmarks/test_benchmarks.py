@@ -166,6 +166,6 @@ def test_solver_protocol_refined():
 
     info = solver_scalability.main(["reference"])
     assert info["status"] == "completed"
-    r = solver_scalability.main(["protocol", "--label", "fast", *[f"--set={s}" for s in solver_scalability.FAST]])
+    r = solver_scalability.main(["protocol", "--label", "fast-0.2", *[f"--set={s}" for s in solver_scalability.FAST]])
     assert r["status"] == "completed" and r["peak_memory_mb"] / r["ranks"] < 1000
     assert r["rmse_ldf_pct"] < 1.0
