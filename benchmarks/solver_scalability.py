@@ -30,6 +30,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results"
 SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
@@ -53,8 +55,13 @@ def run(out: Path, sets: list[str], ranks: int, fresh: bool) -> dict:
         return json.loads(info_path.read_text())
     if out.exists():
         shutil.rmtree(out)
-    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(SCENARIO), "--quiet", "--out", str(out)]
-    for s in QUIET + sets:
+    return _poroframe(["run", str(SCENARIO), "--quiet", "--out", str(out)], QUIET + sets, ranks, info_path)
+
+
+def _poroframe(args: list[str], sets: list[str], ranks: int, info_path: Path) -> dict:
+    """Run ``poroframe ARGS --set ...`` (under mpirun on several ranks); the run's run.json."""
+    cmd = [sys.executable, "-m", "poroframe.cli", *args]
+    for s in sets:
         cmd += ["--set", s]
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks), *cmd]
@@ -169,7 +176,6 @@ def _against_reference(label: str) -> dict:
     ref, run_ = RESULTS / "solver_reference_probes.csv", RESULTS / f"solver_protocol_probes{name}.csv"
     if not (ref.exists() and run_.exists()):
         return {"rmse_ldf_pct": "", "max_ldf_pct": ""}
-    import numpy as np
     tr, vr = _ldf(ref)
     t, v = _ldf(run_)
     t, v = np.array(t), np.array(v)
@@ -204,18 +210,10 @@ def _resume_or_run(out: Path, sets: list[str], ranks: int) -> dict:
     info_path = out / "run.json"
     if info_path.exists() and json.loads(info_path.read_text())["status"] == "completed":
         return json.loads(info_path.read_text())
-    resume = (out / "checkpoints").exists()
-    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(SCENARIO), "--quiet", "--out", str(out)]
-    if resume:
-        cmd = [sys.executable, "-m", "poroframe.cli", "run", "--resume", str(out), "--quiet"]
-    for s in ([] if resume else [q for q in QUIET if not q.startswith("checkpoint")] + sets):
-        cmd += ["--set", s]
-    if ranks > 1:
-        cmd = ["mpirun", "-n", str(ranks), *cmd]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-    if proc.returncode != 0:
-        print(proc.stderr[-3000:], file=sys.stderr)
-    return json.loads(info_path.read_text())
+    if (out / "checkpoints").exists():           # an interrupted run: continue it as it was set up
+        return _poroframe(["run", "--resume", str(out), "--quiet"], [], ranks, info_path)
+    quiet = [q for q in QUIET if not q.startswith("checkpoint")]
+    return _poroframe(["run", str(SCENARIO), "--quiet", "--out", str(out)], quiet + sets, ranks, info_path)
 
 
 def protocol_table(rows: list[dict]) -> str:
