@@ -144,8 +144,8 @@ def protocol(args) -> dict:
 
 # what code each labelled row ran (the rows of earlier versions are kept, not rerun)
 ROW_NOTES = {
-    "bdf2-0.4": "commit 4878eae: Eisenstat-Walker without the safeguard, rejected steps halved, no restart at load onsets",
-    "inexact": "commit 1cbe9e5 with its Kelley safeguard; rejected steps halved, no restart at load onsets",
+    "bdf2-0.4": "measured in the previous session (idle machine), commit 4878eae: Eisenstat-Walker without the safeguard, rejected steps halved, no restart at load onsets",
+    "inexact": "this session, commit 1cbe9e5 with its Kelley safeguard; rejected steps halved, no restart at load onsets",
     "fast": "commit c5d0a74 and later: safeguard, rejections by the estimate's factor, restart at load onsets",
     "fast-0.2": "as fast, probe tolerance 0.2",
 }
