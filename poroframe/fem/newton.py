@@ -181,9 +181,27 @@ class NewtonSolver:
         with b.localForm() as b_local:
             b_local.set(0.0)
         fem_petsc.assemble_vector(b, self._L)
-        fem_petsc.apply_lifting(b, [self._a], bcs=[self._bcs], x0=[x], alpha=-1.0)
+        if self._bcs_unmet(x):      # after a step's first iteration x meets them: the lifting is 0
+            fem_petsc.apply_lifting(b, [self._a], bcs=[self._bcs], x0=[x], alpha=-1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, self._bcs, x, -1.0)
+
+    # relative mismatch g − x of the Dirichlet values below which the lifting is left out
+    LIFTING_TOLERANCE = 1e-14
+
+    def _bcs_unmet(self, x) -> bool:
+        """Whether the iterate ``x`` misses a Dirichlet value g by more than
+        :data:`LIFTING_TOLERANCE` (relative to max |g|, any rank): only then does the lifting
+        −J (g − x) of the residual differ from zero (apply_lifting costs a Jacobian evaluation
+        on every constrained cell)."""
+        if not self._bcs:
+            return False
+        self._work.set(0.0)
+        fem_petsc.set_bc(self._work, self._bcs, x, -1.0)     # −(g − x) on the constrained rows
+        mismatch = self._work.norm(PETSc.NormType.INFINITY)
+        self._work.set(0.0)
+        fem_petsc.set_bc(self._work, self._bcs)               # g
+        return mismatch > self.LIFTING_TOLERANCE * self._work.norm(PETSc.NormType.INFINITY)
 
     def _jacobian(self, snes, x, A, P) -> None:
         rebuild = self._policy.rebuild_due()
@@ -219,9 +237,12 @@ class NewtonSolver:
             # a kept preconditioner may have gone stale, or the chord method diverged: retry
             # once as plain Newton (fresh Jacobian and preconditioner at every iteration)
             self._policy.begin_plain_newton()
+            lag = self.snes.getLagJacobian()
+            self.snes.setLagJacobian(1)         # a lagged Jacobian (snes_lag_jacobian) too
             self._x0.copy(self._x)
             reason, more, more_linear = self._snes_solve()
             iterations, linear = iterations + more, linear + more_linear
+            self.snes.setLagJacobian(lag)
             self._policy.end_plain_newton()
         self._policy.after_solve(reason, iterations)
         self._x.copy(self._w.x.petsc_vec)

@@ -15,8 +15,8 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
 ``fieldsplit`` no factorisation: memory grows linearly with the mesh, the choice for big meshes
                and many ranks. FGMRES on the block system with a multiplicative (block
                lower-triangular) fieldsplit preconditioner: one smoothed-aggregation AMG V-cycle
-               (GAMG, block size = space dimension, rigid-body near-nullspace, Chebyshev(4) +
-               Jacobi smoothing) on the displacement block ``u`` (the vector fields), one
+               (GAMG, block size = space dimension, rigid-body near-nullspace, one local symmetric
+               SOR sweep as smoother) on the displacement block ``u`` (the vector fields), one
                BoomerAMG V-cycle (HMIS, ext+i) on the pressure block ``p`` (the scalar fields
                together). The linear system is built for it (see :mod:`poroframe.fem.linear`):
                the phases' row combinations (the p_l row becomes the interstitial-fluid
@@ -25,7 +25,9 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                diagonal scaling, so that Krylov tolerances weigh every block alike. Inexact
                Newton: the Krylov tolerance follows the block residual (Eisenstat–Walker, choice
                2, between ``linear_rtol`` and 0.1); the AMG hierarchies are kept across
-               iterations and steps and rebuilt under the ``lagged`` rules.
+               iterations and steps and rebuilt under the ``lagged`` rules; a step's first
+               Jacobian is also its second iteration's (PETSc's ``snes_lag_jacobian 2``; a
+               retried solve evaluates it at every iteration).
 ``auto``       ``chord`` on a mesh of fewer than :data:`AUTO_CELLS` cells, ``fieldsplit`` on bigger
                ones (benchmarks/results/scaling_refined.md: on the 35k-cell refined mesh both take
                ~15 s/step on 2 ranks, fieldsplit with 2.6× less memory and a better speed-up; on
@@ -102,14 +104,20 @@ def _fieldsplit(solver: Mapping[str, Any]) -> dict:
     """FGMRES with one multiplicative fieldsplit sweep u | p, one AMG V-cycle per block (see the
     module docstring; benchmarks/results/solver_research.md for the measurements behind it)."""
     return {
+        # the Jacobian of a step's first iteration serves its second too (the Krylov operator of
+        # an inexact Newton step, not only its preconditioner): Newton iterations per step
+        # 1.74 -> 1.81, Jacobian assemblies -30 % (benchmarks/results/solver_protocol.md)
+        "snes_lag_jacobian": 2,
         "ksp_type": "fgmres", **_krylov(solver), "ksp_norm_type": "unpreconditioned",
         "ksp_max_it": 300, "ksp_gmres_restart": 100,
         "pc_type": "fieldsplit", "pc_fieldsplit_type": "multiplicative",
         "fieldsplit_u_ksp_type": "preonly", "fieldsplit_u_pc_type": "gamg",
         "fieldsplit_u_pc_gamg_type": "agg", "fieldsplit_u_pc_gamg_threshold": 0.02,
         "fieldsplit_u_pc_gamg_aggressive_coarsening": 1,
-        "fieldsplit_u_mg_levels_ksp_type": "chebyshev", "fieldsplit_u_mg_levels_pc_type": "jacobi",
-        "fieldsplit_u_mg_levels_ksp_max_it": 4, "fieldsplit_u_mg_levels_ksp_chebyshev_esteig_steps": 10,
+        # one local symmetric SOR sweep per smoothing: +6 % Krylov iterations against Chebyshev(4)
+        # + Jacobi, at 60 % of the cost per V-cycle (benchmarks/results/solver_protocol.md)
+        "fieldsplit_u_mg_levels_ksp_type": "richardson", "fieldsplit_u_mg_levels_pc_type": "sor",
+        "fieldsplit_u_mg_levels_ksp_max_it": 1,
         "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
         "fieldsplit_p_pc_hypre_type": "boomeramg", "fieldsplit_p_pc_hypre_boomeramg_coarsen_type": "HMIS",
         "fieldsplit_p_pc_hypre_boomeramg_interp_type": "ext+i",
