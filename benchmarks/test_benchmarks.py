@@ -159,13 +159,14 @@ def test_step_control():
 
 
 def test_solver_protocol_refined():
-    """The refined mesh's full Set1 protocol (about 20 minutes) against its time-converged
+    """The refined mesh's full Set1 protocol (about 10 minutes) against its time-converged
     reference (about 45 minutes, resumable): peak memory under 1 GB per rank, ldf_pct within
     1 %-point RMS of the reference."""
     from benchmarks import solver_scalability
 
     info = solver_scalability.main(["reference"])
     assert info["status"] == "completed"
-    r = solver_scalability.main(["protocol", "--label", "fast-0.2", *[f"--set={s}" for s in solver_scalability.FAST]])
+    r = solver_scalability.main(["protocol", "--label", "fast-sor", *[f"--set={s}" for s in solver_scalability.FAST]])
     assert r["status"] == "completed" and r["peak_memory_mb"] / r["ranks"] < 1000
     assert r["rmse_ldf_pct"] < 1.0
+    assert r["wall_s"] < 600        # the issue's 10 minutes on 2 ranks, on the otherwise idle machine

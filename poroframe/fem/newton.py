@@ -209,6 +209,8 @@ class NewtonSolver:
         # left untouched (chord: A is P and is not reassembled; lagged: A is a separate matrix)
         if self._policy.reuse.keeps_jacobian and not rebuild:
             return                          # the chord method: keep J and its factorisation
+        if not rebuild and self._policy.lags(snes.getIterationNumber()):
+            return                          # J of the solve's previous iteration (jacobian_lag)
         separate = self._P.handle != self._A.handle
         self._assemble_jacobian(A, self._a)
         if rebuild and separate:
@@ -237,12 +239,9 @@ class NewtonSolver:
             # a kept preconditioner may have gone stale, or the chord method diverged: retry
             # once as plain Newton (fresh Jacobian and preconditioner at every iteration)
             self._policy.begin_plain_newton()
-            lag = self.snes.getLagJacobian()
-            self.snes.setLagJacobian(1)         # a lagged Jacobian (snes_lag_jacobian) too
             self._x0.copy(self._x)
             reason, more, more_linear = self._snes_solve()
             iterations, linear = iterations + more, linear + more_linear
-            self.snes.setLagJacobian(lag)
             self._policy.end_plain_newton()
         self._policy.after_solve(reason, iterations)
         self._x.copy(self._w.x.petsc_vec)

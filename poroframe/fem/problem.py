@@ -18,7 +18,7 @@ from poroframe.core.geometry import Geometry
 from poroframe.core.model import DOMAIN, Model
 from poroframe.core.phase import COMPONENTS, VECTOR
 from poroframe.fem import linear
-from poroframe.fem.solvers import BLOCK, REUSE, resolve
+from poroframe.fem.solvers import BLOCK, JACOBIAN_LAG, REUSE, resolve
 from poroframe.core.state import State
 
 
@@ -222,7 +222,7 @@ class Problem:
         cells = self.comm.allreduce(self.geometry.mesh.topology.index_map(self.geometry.mesh.topology.dim).size_local)
         self.preset = resolve(s["preset"], cells)
         reuse = fem.Reuse(REUSE[self.preset], s["max_linear_iterations"], s["refactor_newton"],
-                          s["refactor_dt_ratio"])
+                          s["refactor_dt_ratio"], JACOBIAN_LAG.get(self.preset, 1))
         splits = self._splits() if solver_options.get("pc_type") == "fieldsplit" else ()
         F, J, P, block = self.residual, None, None, self.preset in BLOCK
         if block:

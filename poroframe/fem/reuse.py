@@ -16,12 +16,16 @@ class Reuse:
     method). A kept preconditioner is rebuilt at the next iteration after a linear solve needed
     more than ``max_linear_iterations`` or failed, after a solve needed more than
     ``max_newton_iterations``, or when Δt changed by more than ``dt_ratio`` since it was built.
+    ``jacobian_lag`` k > 1 (``mode = preconditioner``): within a solve, the Krylov operator J is
+    reassembled only at iterations 0, k, 2k, … (PETSc's ``snes_lag_jacobian``), unless a rebuild
+    is due; the retry as plain Newton reassembles it at every iteration.
     """
 
     mode: str = "none"
     max_linear_iterations: int = 30
     max_newton_iterations: int = 4
     dt_ratio: float = 2.0
+    jacobian_lag: int = 1
 
     @property
     def keeps(self) -> bool:
@@ -69,6 +73,12 @@ class ReusePolicy:
     def rebuild_due(self) -> bool:
         """Whether the Jacobian evaluation about to happen builds a new preconditioner."""
         return not self.reuse.keeps or self._every_iteration or self._refresh or not self._have_pc
+
+    def lags(self, iteration: int) -> bool:
+        """Whether Newton iteration ``iteration`` of a solve keeps the previous iteration's
+        Jacobian (``jacobian_lag``; never during the retry as plain Newton)."""
+        lag = self.reuse.jacobian_lag
+        return lag > 1 and not self._every_iteration and iteration % lag != 0
 
     def built(self) -> None:
         """A new preconditioner was just built (for the current Δt)."""

@@ -25,9 +25,9 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                diagonal scaling, so that Krylov tolerances weigh every block alike. Inexact
                Newton: the Krylov tolerance follows the block residual (Eisenstat–Walker, choice
                2, between ``linear_rtol`` and 0.1); the AMG hierarchies are kept across
-               iterations and steps and rebuilt under the ``lagged`` rules; a step's first
-               Jacobian is also its second iteration's (PETSc's ``snes_lag_jacobian 2``; a
-               retried solve evaluates it at every iteration).
+               iterations and steps and rebuilt under the ``lagged`` rules; a solve's first
+               Jacobian is also its second iteration's (:data:`JACOBIAN_LAG`; a retried
+               solve evaluates it at every iteration).
 ``auto``       ``chord`` on a mesh of fewer than :data:`AUTO_CELLS` cells, ``fieldsplit`` on bigger
                ones (benchmarks/results/scaling_refined.md: on the 35k-cell refined mesh both take
                ~15 s/step on 2 ranks, fieldsplit with 2.6× less memory and a better speed-up; on
@@ -51,6 +51,12 @@ AUTO_CELLS = 10_000   # cells from which ``auto`` takes fieldsplit: below the me
 
 # how the Newton solver keeps its preconditioner (see fem.Reuse)
 REUSE = {"direct": "none", "lagged": "preconditioner", "chord": "jacobian", "fieldsplit": "preconditioner"}
+
+# Newton iterations per Jacobian assembly within a solve (fem.Reuse.jacobian_lag): fieldsplit's
+# step takes 1.7-1.8 Newton iterations, and the first one's Jacobian serves the second as the
+# Krylov operator (refined mesh, 0-60 s of Set1: Jacobian assemblies -30 %, Newton iterations
+# 54 -> 56; benchmarks/results/solver_protocol.md)
+JACOBIAN_LAG = {"fieldsplit": 2}
 
 # the presets whose linear system is built for a block preconditioner: row combinations,
 # preconditioner terms, block scaling and an inexact (Eisenstat–Walker) Krylov tolerance
@@ -104,10 +110,6 @@ def _fieldsplit(solver: Mapping[str, Any]) -> dict:
     """FGMRES with one multiplicative fieldsplit sweep u | p, one AMG V-cycle per block (see the
     module docstring; benchmarks/results/solver_research.md for the measurements behind it)."""
     return {
-        # the Jacobian of a step's first iteration serves its second too (the Krylov operator of
-        # an inexact Newton step, not only its preconditioner): Newton iterations per step
-        # 1.74 -> 1.81, Jacobian assemblies -30 % (benchmarks/results/solver_protocol.md)
-        "snes_lag_jacobian": 2,
         "ksp_type": "fgmres", **_krylov(solver), "ksp_norm_type": "unpreconditioned",
         "ksp_max_it": 300, "ksp_gmres_restart": 100,
         "pc_type": "fieldsplit", "pc_fieldsplit_type": "multiplicative",

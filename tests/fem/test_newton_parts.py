@@ -67,6 +67,16 @@ def test_a_kept_preconditioner_is_rebuilt_by_its_rules():
     assert not policy.rebuild_due() and policy.factorisations == 7
 
 
+def test_a_lagged_jacobian_is_reassembled_every_lag_th_iteration_unless_retrying():
+    policy = ReusePolicy(Reuse("preconditioner", jacobian_lag=2))
+    assert [policy.lags(it) for it in range(5)] == [False, True, False, True, False]
+    policy.begin_plain_newton()
+    assert not any(policy.lags(it) for it in range(5))     # the retry: a Jacobian every iteration
+    policy.end_plain_newton()
+    assert policy.lags(1)
+    assert not any(ReusePolicy(Reuse("preconditioner")).lags(it) for it in range(5))   # lag 1
+
+
 def convergence(**kw):
     args = dict(rtol=1e-6, atol=0.0, stol=0.0, max_iterations=5, force_iteration=True, divergence=1e10)
     args.update(kw)

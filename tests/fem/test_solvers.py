@@ -102,6 +102,31 @@ def test_fieldsplit_on_the_phalanx_reaches_the_chord_solution(tmp_path):
     assert s["factorisations"] < s["newton_iterations"] / 2       # hierarchies kept
 
 
+def test_the_lagged_jacobian_saves_assemblies_not_accuracy(tmp_path, monkeypatch):
+    """fieldsplit's Jacobian lag (JACOBIAN_LAG): fewer Jacobian assemblies than Newton
+    iterations, and the same probes as without the lag to the Newton tolerance."""
+    from poroframe.fem import newton, solvers
+
+    assemblies = []
+    assemble = newton.NewtonSolver._assemble_jacobian
+    monkeypatch.setattr(newton.NewtonSolver, "_assemble_jacobian",
+                        lambda self, M, form: (assemblies.append(M.handle == self._A.handle), assemble(self, M, form)))
+    sets = SMALL_PHALANX + ['solver.preset="fieldsplit"']
+    lagged, p_lag = run_inprocess(PHALANX, tmp_path / "lag", sets)
+    j_lag, assemblies[:] = sum(assemblies), []
+    monkeypatch.setitem(solvers.JACOBIAN_LAG, "fieldsplit", 1)
+    every, p_every = run_inprocess(PHALANX, tmp_path / "every", sets)
+    j_every = sum(assemblies)
+    n_lag, n_every = (i["statistics"]["newton_iterations"] for i in (lagged, every))
+    assert lagged["status"] == every["status"] == "completed"
+    assert j_every == n_every                      # without the lag: one Jacobian per iteration
+    assert j_lag < n_lag                           # with it: fewer
+    for name in ("ldf_pct", "u_probe"):
+        ok = np.isfinite(p_every[name])
+        scale = np.max(np.abs(p_every[name][ok]))
+        assert np.max(np.abs(p_lag[name][ok] - p_every[name][ok])) <= 1e-5 * scale, name
+
+
 def test_auto_takes_chord_on_small_meshes_and_fieldsplit_on_big_ones():
     from poroframe.fem.solvers import AUTO_CELLS, petsc_options, resolve
 
