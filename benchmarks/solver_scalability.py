@@ -148,7 +148,7 @@ ROW_NOTES = {
     "inexact": "this session, commit 1cbe9e5 with its Kelley safeguard; rejected steps halved, no restart at load onsets",
     "fast": "commit c5d0a74 and later: safeguard, rejections by the estimate's factor, restart at load onsets",
     "fast-0.2": "as fast, probe tolerance 0.2",
-    "fast-sor": "commit COMMIT: as fast-0.2, with the fieldsplit preset's SOR smoother on the u block, the Jacobian lagged once per solve (JACOBIAN_LAG 2), no lifting once the iterate meets the Dirichlet values, and the AMG rebuilt when dt changed by 5x (refactor_dt_ratio)",
+    "fast-sor": "commit 31cff34: as fast-0.2, with the fieldsplit preset's SOR smoother on the u block, the Jacobian lagged once per solve (JACOBIAN_LAG 2), no lifting once the iterate meets the Dirichlet values, and the AMG rebuilt when dt changed by 5x (refactor_dt_ratio)",
 }
 
 REFERENCE_NOTE = ("\nldf_pct against the time-converged reference on the same mesh "
