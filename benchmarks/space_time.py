@@ -12,9 +12,15 @@ backward_euler bdf2 --ranks 1 2`` (default: all of each, 1 rank), ``--only-refer
 The plan. A run is one set (``scenarios/phalanx_set{n}.toml``) on one mesh rung — ``L<k>``: the
 generated mesh with ``geometry.refinement = k`` and ``algorithm = "hxt"`` (sizes / 2^(k/3), about 2^k
 × 1,605 cells; benchmarks/results/mesh_ladder.md), ``coarse``/``refined``: the published meshes of
-data/meshes — with a fixed Δt and a scheme (``time.scheme``), on R ranks. The reference of each set
-is the finest rung with the smallest Δt and BDF2 (``--ref-level``, ``--ref-dt``; on the largest of
-``--ranks``; it is the ladder's own finest run when those are in the ladder, not a second one).
+data/meshes — with a fixed Δt and a scheme (``time.scheme``), or with probe-controlled steps
+(scheme ``bdf2@TOL``: BDF2 whose step is chosen by the ldf_pct probe's error estimate at tolerance TOL
+%-points, the step control of issue 17), on R ranks. The reference of each set is level 8 (236,803
+cells) under probe control at 0.05 %-points (``--ref-level``, ``--ref-dt``, ``--ref-scheme``; on the
+largest of ``--ranks``; it is the ladder's own run when that is in the ladder, not a second one). Its
+convergence check is the run with half its resolution in space and time: 3 levels coarser (2× the
+element sizes) and 2× every Δt — for a controlled run the tolerance × 8, BDF2's local error growing as
+Δt³. On big meshes pass the Newton tolerance of a big mesh (docs/solvers.md), e.g. the reference:
+``run --only-reference --sets 1 --ranks 2 --set solver.rtol=1e-7 --set solver.stol=1e-7``.
 Every run also records the LDF integral itself (probe ``ldf``, added by ``--set``).
 
 Running. Each run has its own directory ``WORK/set<n>/<name>`` (``--work``, default
@@ -75,7 +81,16 @@ LEVELS = tuple(range(9))
 PUBLISHED = {"coarse": "phalanx_coarse.msh", "refined": "phalanx_refined.msh"}
 DTS = (4.0, 2.0, 1.0, 0.5, 0.25)
 SCHEMES = ("backward_euler", "bdf2")
-REF_LEVEL, REF_DT, REF_SCHEME = 8, 0.25, "bdf2"
+# an adaptive scheme "bdf2@TOL": BDF2 whose steps are controlled by the ldf_pct probe's error estimate at
+# tolerance TOL [%-points] (the controller of issue 17), started at the run's Δt, up to ADAPTIVE_DT_MAX
+ADAPTIVE = "@"
+ADAPTIVE_DT_MAX = 10.0
+ADAPTIVE_STEPS = (257, 0.05)   # accepted steps at tolerance 0.05 over the full protocol (the refined mesh's
+                               # Set1 reference, benchmarks/results/solver_protocol.md); steps ∝ TOL^(-1/3)
+HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every Δt doubled = TOL × 8
+# The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
+# (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
+REF_LEVEL, REF_DT, REF_SCHEME = 8, 1.0, "bdf2@0.05"
 PUBLISHED_RUN = ("refined", 1.0, "backward_euler")      # the study's configuration
 STUDY_RUNGS = {"coarse": 5.5, "refined": 2.2, "L7": 0.5}  # the paper's RMSE [%] of its 25k, 44k, 125k
 T_STABILISATION = 5.0          # s: ldf_pct is relative to its value here
@@ -142,24 +157,64 @@ def rung_overrides(rung: str) -> list[str]:
     return [f"geometry.refinement={rung_level(rung)}", 'geometry.algorithm="hxt"']
 
 
+def scheme_parts(scheme: str) -> tuple[str, float | None]:
+    """``"bdf2"`` → ("bdf2", None); ``"bdf2@0.05"`` → ("bdf2", 0.05): the time scheme and the probe
+    tolerance [%-points] of an adaptive run."""
+    base, sep, tol = scheme.partition(ADAPTIVE)
+    if base not in SCHEMES or (sep and not tol):
+        raise SystemExit(f"space_time: scheme {scheme!r}: allowed: {', '.join(SCHEMES)}, each optionally "
+                         f"with {ADAPTIVE}TOL (probe tolerance in %-points, e.g. bdf2{ADAPTIVE}0.05)")
+    if not tol:
+        return base, None
+    try:
+        value = float(tol)
+    except ValueError:
+        value = math.nan
+    if not value > 0:
+        raise SystemExit(f"space_time: scheme {scheme!r}: the tolerance after {ADAPTIVE!r} must be a positive number")
+    return base, value
+
+
+def scheme_overrides(scheme: str) -> list[str]:
+    """The ``--set`` options of a scheme: fixed Δt, or probe-controlled steps (``bdf2@TOL``)."""
+    base, tol = scheme_parts(scheme)
+    sets = [f'time.scheme="{base}"']
+    if tol is not None:
+        sets += ["time.adaptive=true", 'time.predictor="linear"', 'time.error_probe="ldf_pct"',
+                 f"time.probe_tolerance={tol:g}", f"time.dt_max={ADAPTIVE_DT_MAX:g}"]
+    return sets
+
+
 def run_overrides(run: Run, checkpoint_steps: int) -> list[str]:
-    return [*rung_overrides(run.rung), f"time.dt={run.dt:g}", f'time.scheme="{run.scheme}"',
+    return [*rung_overrides(run.rung), f"time.dt={run.dt:g}", *scheme_overrides(run.scheme),
             "output.every=0", "output.plot=false", f"checkpoint.every_steps={checkpoint_steps}",
             "checkpoint.keep=1", LDF_PROBE]
 
 
-def reference_of(set_: int, ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, ranks: int = 1) -> Run:
-    return Run(set_, rung_name(ref_level), float(ref_dt), REF_SCHEME, ranks)
+def reference_of(set_: int, ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, ranks: int = 1,
+                 ref_scheme: str = REF_SCHEME) -> Run:
+    return Run(set_, rung_name(ref_level), float(ref_dt), ref_scheme, ranks)
+
+
+def half_resolution(run: Run) -> Run:
+    """The run with half the resolution in space (3 refinement levels coarser: 2× the element sizes)
+    and in time (2× Δt; under probe control the tolerance × HALF_TOLERANCE)."""
+    base, tol = scheme_parts(run.scheme)
+    lvl = rung_level(run.rung)
+    if tol is None:
+        return Run(run.set, f"L{lvl - 3}", 2 * run.dt, run.scheme)
+    return Run(run.set, f"L{lvl - 3}", run.dt, f"{base}{ADAPTIVE}{tol * HALF_TOLERANCE:g}")
 
 
 def plan(sets: Iterable[int] = SETS, rungs: Iterable[int | str] = (*LEVELS, *PUBLISHED),
          dts: Iterable[float] = DTS, schemes: Iterable[str] = SCHEMES, ranks: Iterable[int] = (1,),
-         ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, only_reference: bool = False) -> list[Run]:
+         ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, only_reference: bool = False,
+         ref_scheme: str = REF_SCHEME) -> list[Run]:
     """The ladder and one reference per set (on the largest of ``ranks``), each once, in a stable order."""
     runs = [] if only_reference else [
         Run(s, rung_name(g), float(d), sc, r)
         for s in sets for g in rungs for d in dts for sc in schemes for r in ranks]
-    refs = [reference_of(s, ref_level, ref_dt, max(ranks)) for s in sets]
+    refs = [reference_of(s, ref_level, ref_dt, max(ranks), ref_scheme) for s in sets]
     return list(dict.fromkeys(runs + refs))
 
 
@@ -215,8 +270,14 @@ def setup_s(cells: int) -> float:
     return SETUP_S + cells / SETUP_RATE
 
 
-def steps_of(dt: float, end: float, done_until: float = 0.0) -> int:
-    return max(0, math.ceil((end - done_until) / dt - 1e-9))
+def steps_of(dt: float, end: float, done_until: float = 0.0, scheme: str = "") -> int:
+    """Steps left from ``done_until`` to ``end`` [s]: fixed Δt, or (``bdf2@TOL``) ADAPTIVE_STEPS scaled
+    by TOL^(-1/3) and by the share of the protocol left."""
+    tol = scheme_parts(scheme)[1] if scheme else None
+    if tol is None:
+        return max(0, math.ceil((end - done_until) / dt - 1e-9))
+    n, at = ADAPTIVE_STEPS
+    return max(0, math.ceil(n * (at / tol) ** (1 / 3) * (end - done_until) / end - 1e-9))
 
 
 def measured_speeds(stats: Iterable[Mapping]) -> dict[tuple[str, int], float]:
@@ -489,7 +550,7 @@ def estimates(runs: Sequence[Run], args) -> dict[Run, float]:
     speeds = measured_speeds(recorded_stats(Path(args.results)))
     cells = ladder_cells()
     end = scenario_end(args.set or [])
-    return {r: steps_of(r.dt, end, done_until(r, Path(args.work))) * s_per_step(r.rung, r.ranks, speeds, cells)
+    return {r: steps_of(r.dt, end, done_until(r, Path(args.work)), r.scheme) * s_per_step(r.rung, r.ranks, speeds, cells)
             + setup_s(cells.get(r.rung, DEFAULT_CELLS)) for r in runs}
 
 
@@ -706,10 +767,9 @@ def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
     """The reference against the run with half its resolution in space (3 levels coarser) and time."""
     lines = []
     for s, ref in sorted(refs.items()):
-        lvl = rung_level(ref.rung)
-        if lvl is None:
+        if rung_level(ref.rung) is None:
             continue
-        half = Run(s, f"L{lvl - 3}", 2 * ref.dt, ref.scheme)
+        half = half_resolution(ref)
         if (s, ref.name) in probes and (s, half.name) in probes:
             rmse, emax, _ = errors_against(probes[s, ref.name], probes[s, half.name])
             ok = "meets" if rmse < 0.2 else "does NOT meet"
@@ -748,6 +808,11 @@ def plot_set(rows: Sequence[dict], set_: int, path: Path) -> None:
     for r in mine:
         ax.annotate(r["rung"], (r["wall_time_s"], max(r["rmse"], 1e-3)), fontsize=6, xytext=(2, 2),
                     textcoords="offset points")
+    adaptive = [r for r in mine if scheme_parts(r["scheme"])[1] is not None]
+    for scheme in sorted({r["scheme"] for r in adaptive}):
+        pts = [r for r in adaptive if r["scheme"] == scheme]
+        ax.loglog([r["wall_time_s"] for r in pts], [max(r["rmse"], 1e-3) for r in pts], "^",
+                  label=f"{scheme} (probe-controlled Δt)")
     front = pareto_front([(r["wall_time_s"], max(r["rmse"], 1e-3)) for r in mine])
     if front:
         ax.step(*zip(*front), where="post", color="grey", lw=0.8, label="Pareto front")
@@ -805,10 +870,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--levels", nargs="+", default=[*map(str, LEVELS), *PUBLISHED],
                    help="rungs: refinement levels (hxt) and/or coarse, refined")
     p.add_argument("--dt", type=float, nargs="+", default=list(DTS))
-    p.add_argument("--schemes", nargs="+", default=list(SCHEMES), choices=SCHEMES)
+    p.add_argument("--schemes", nargs="+", default=list(SCHEMES), type=_scheme,
+                   help=f"{', '.join(SCHEMES)}, or SCHEME{ADAPTIVE}TOL: probe-controlled steps at TOL %%-points")
     p.add_argument("--ranks", type=int, nargs="+", default=[1])
     p.add_argument("--ref-level", default=str(REF_LEVEL), help="the reference's rung (default L8)")
-    p.add_argument("--ref-dt", type=float, default=REF_DT)
+    p.add_argument("--ref-dt", type=float, default=REF_DT, help="the reference's Δt (its first Δt if adaptive)")
+    p.add_argument("--ref-scheme", type=_scheme, default=REF_SCHEME)
     p.add_argument("--only-reference", action="store_true", help="only the references of the sets")
     p.add_argument("--max-hours", type=float, default=0.0, help="leave out the runs estimated to take "
                    "longer (not the references); 0: none left out")
@@ -827,16 +894,25 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _scheme(value: str) -> str:
+    try:
+        scheme_parts(value)
+    except SystemExit as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return value
+
+
 def main(argv=None):
     args = parser().parse_args(argv)
     runs = plan(args.sets, args.levels, args.dt, args.schemes, args.ranks, args.ref_level, args.ref_dt,
-                args.only_reference)
-    refs = {reference_of(s, args.ref_level, args.ref_dt, max(args.ranks)) for s in args.sets}
+                args.only_reference, args.ref_scheme)
+    refs = {reference_of(s, args.ref_level, args.ref_dt, max(args.ranks), args.ref_scheme) for s in args.sets}
     if args.command == "plan":
         return cmd_plan(runs, refs, args)
     if args.command == "run":
         return cmd_run(runs, refs, args)
-    return cmd_report(runs, {s: reference_of(s, args.ref_level, args.ref_dt) for s in args.sets}, args)
+    return cmd_report(runs, {s: reference_of(s, args.ref_level, args.ref_dt, 1, args.ref_scheme)
+                             for s in args.sets}, args)
 
 
 if __name__ == "__main__":

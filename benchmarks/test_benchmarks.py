@@ -85,7 +85,7 @@ def test_solver_scaling_refined():
     assert fs[2]["peak_memory_mb"] / 2 < 1024
 
 
-SPACE_TIME_TOY = ["--sets", "1", "--levels", "-3", "0", "--dt", "1", "0.5", "--ref-level", "0", "--ref-dt", "0.5",
+SPACE_TIME_TOY = ["--sets", "1", "--levels", "-3", "0", "--dt", "1", "0.5", "--ref-level", "0", "--ref-dt", "0.5", "--ref-scheme", "bdf2",
                   "--set", "time.end=6", "--checkpoint-steps", "2"]
 
 
@@ -117,7 +117,7 @@ def test_space_time_toy_interrupted_and_resumed(tmp_path):
     rec = json.loads(st.result_paths(tmp_path / "results", interrupted)[1].read_text())
     assert rec["status"] == "completed" and rec["segments"] == 2
     assert st.main(["run", "--sets", "1", "--levels", "0", "--dt", "1", "--schemes", "backward_euler",
-                    "--ref-level", "0", "--ref-dt", "1", "--set", "time.end=6", "--work", str(tmp_path / "w2"),
+                    "--ref-level", "0", "--ref-dt", "1", "--ref-scheme", "bdf2", "--set", "time.end=6", "--work", str(tmp_path / "w2"),
                     "--results", str(tmp_path / "r2")]) == 0
     resumed = st.read_probes(st.result_paths(tmp_path / "results", interrupted)[0])
     straight = st.read_probes(st.result_paths(tmp_path / "r2", interrupted)[0])

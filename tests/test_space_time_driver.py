@@ -12,13 +12,35 @@ from benchmarks import space_time as st
 
 def test_plan_holds_the_ladder_and_one_reference_per_set_once():
     runs = st.plan()
-    assert len(runs) == 3 * (9 + 2) * 5 * 2            # the reference is the ladder's own finest run
+    assert len(runs) == 3 * (9 + 2) * 5 * 2 + 3        # the ladder and the (probe-controlled) references
     assert len(set(runs)) == len(runs)
     assert st.Run(2, "L8", 0.25, "bdf2") in runs
     assert {st.reference_of(s) for s in st.SETS} <= set(runs)
-    extra = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=9, ref_dt=0.125)
+    extra = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=9, ref_dt=0.125, ref_scheme="bdf2")
     assert extra == [st.Run(1, "L0", 1.0, "bdf2"), st.Run(1, "L9", 0.125, "bdf2")]
-    assert st.plan(sets=[3], only_reference=True) == [st.Run(3, "L8", 0.25, "bdf2")]
+    assert st.plan(sets=[3], only_reference=True) == [st.Run(3, "L8", 1.0, "bdf2@0.05")]
+    same = st.plan(sets=[1], rungs=[8], dts=[1], schemes=["bdf2@0.05"])   # the ladder's own run
+    assert same == [st.Run(1, "L8", 1.0, "bdf2@0.05")]
+
+
+def test_probe_controlled_schemes_their_overrides_steps_and_half_resolution():
+    assert st.scheme_parts("bdf2") == ("bdf2", None) and st.scheme_parts("bdf2@0.05") == ("bdf2", 0.05)
+    for bad in ("bdf3", "bdf2@", "bdf2@-1", "bdf2@x"):
+        with pytest.raises(SystemExit, match="scheme"):
+            st.scheme_parts(bad)
+    o = st.run_overrides(st.Run(1, "L8", 1.0, "bdf2@0.05"), 10)
+    assert 'time.scheme="bdf2"' in o and "time.adaptive=true" in o and "time.probe_tolerance=0.05" in o
+    assert 'time.error_probe="ldf_pct"' in o and "time.dt=1" in o
+    assert not any("adaptive" in x for x in st.run_overrides(st.Run(1, "L0", 1.0, "bdf2"), 10))
+    assert st.steps_of(1.0, 855.0, 0.0, "bdf2@0.05") == 257
+    assert st.steps_of(1.0, 855.0, 0.0, "bdf2@0.4") == math.ceil(257 / 2 - 1e-9)      # 8^(1/3) = 2
+    assert st.steps_of(1.0, 855.0, 427.5, "bdf2@0.05") == 129
+    assert st.half_resolution(st.Run(1, "L8", 1.0, "bdf2@0.05", 2)) == st.Run(1, "L5", 1.0, "bdf2@0.4")
+    assert st.half_resolution(st.Run(1, "L8", 0.25, "bdf2")) == st.Run(1, "L5", 0.5, "bdf2")
+    args = st.parser().parse_args(["plan", "--schemes", "bdf2@0.2", "backward_euler"])
+    assert args.schemes == ["bdf2@0.2", "backward_euler"] and args.ref_scheme == "bdf2@0.05"
+    with pytest.raises(SystemExit):
+        st.parser().parse_args(["plan", "--schemes", "rk4"])
 
 
 def test_names_rungs_and_overrides():
@@ -135,7 +157,7 @@ def test_cheapest_configuration_within_one_point_for_all_sets():
 
 
 def test_missing_runs_are_listed():
-    expected = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=0, ref_dt=1)
+    expected = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=0, ref_dt=1, ref_scheme="bdf2")
     failed_run = {"set": 1, "rung": "L0", "dt": 1.0, "scheme": "bdf2", "name": "L0_1_bdf2", "status": "failed"}
     missing, failed = st.missing_runs(expected, [failed_run])
     assert missing == [] and failed[0]["name"] == "L0_1_bdf2"
@@ -187,12 +209,13 @@ def test_a_reference_made_on_two_ranks_serves_as_the_reference(tmp_path):
                                          "ranks": r.ranks, "name": r.name, "status": "completed",
                                          "wall_time_s": 1.0}))
     stats, probes = st.load_results(tmp_path)
-    rows = {r["name"]: r for r in st.error_rows(stats, probes, {1: st.reference_of(1, 0, 0.5)})}
+    rows = {r["name"]: r for r in st.error_rows(stats, probes, {1: st.reference_of(1, 0, 0.5, ref_scheme="bdf2")})}
     assert rows["L0_0.5_bdf2_r2"]["is_reference"] and rows["L-3_1_backward_euler"]["rmse"] == pytest.approx(0.5)
 
 
 def test_the_reference_runs_on_the_largest_rank_count():
-    runs = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ranks=[1, 2], ref_level=0, ref_dt=0.5)
+    runs = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ranks=[1, 2], ref_level=0, ref_dt=0.5,
+                   ref_scheme="bdf2")
     assert runs[-1] == st.Run(1, "L0", 0.5, "bdf2", 2) and len(runs) == 3
 
 

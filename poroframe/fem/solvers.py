@@ -29,9 +29,9 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                Jacobian is also its second iteration's (:data:`JACOBIAN_LAG`; a retried
                solve evaluates it at every iteration).
 ``auto``       ``chord`` on a mesh of fewer than :data:`AUTO_CELLS` cells, ``fieldsplit`` on bigger
-               ones (benchmarks/results/scaling_refined.md: on the 35k-cell refined mesh both take
-               ~15 s/step on 2 ranks, fieldsplit with 2.6× less memory and a better speed-up; on
-               the 1.7k-cell shipped meshes chord is several times faster); the
+               ones (benchmarks/results/scaling_refined.md: on the 35k-cell refined mesh
+               fieldsplit takes 8.9 s/step on 2 ranks against chord's 16.9, with 2.8× less memory
+               and a better speed-up; on the 1.7k-cell shipped meshes chord is faster); the
                preset used is recorded in run.json.
 =============  ====================================================================================
 
@@ -46,8 +46,8 @@ from typing import Any, Callable, Mapping
 
 PRESETS = ("direct", "lagged", "chord", "fieldsplit")
 AUTO = "auto"
-AUTO_CELLS = 10_000   # cells from which ``auto`` takes fieldsplit: below the measured speed crossover
-                      # (~35k cells), for memory (benchmarks/results/scaling_refined.md)
+AUTO_CELLS = 10_000   # cells from which ``auto`` takes fieldsplit: fieldsplit is 1.9x faster than chord
+                      # at 35k cells (benchmarks/results/scaling_refined.md), chord faster at 1.7k
 
 # how the Newton solver keeps its preconditioner (see fem.Reuse)
 REUSE = {"direct": "none", "lagged": "preconditioner", "chord": "jacobian", "fieldsplit": "preconditioner"}
