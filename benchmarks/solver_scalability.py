@@ -3,6 +3,7 @@ on 1–2 ranks, and the published refined mesh's full Set1 protocol.
 
     bin/fenicsx python3 -m benchmarks.solver_scalability iterations [--end 10]
     bin/fenicsx python3 -m benchmarks.solver_scalability protocol [--ranks 2] [--set KEY=VALUE ...]
+    bin/fenicsx python3 -m benchmarks.solver_scalability against-chord [--end 60] [--ranks 2]
 
 ``iterations``: phalanx Set1 with the ``fieldsplit`` preset over the first ``--end`` seconds
 (Δt = 1 s: the inlet ramp and the start of the stabilised state) on generated meshes (all three
@@ -10,6 +11,10 @@ sizes times s = 1, 0.6, 0.45, 0.3: 1.7k to 42k cells) and the published refined 
 ranks: Newton and Krylov iterations, Krylov iterations per Newton iteration, seconds per step,
 peak memory per rank. Weak scaling: s = 0.6 on 1 rank against s = 0.45 (2.1× the unknowns) on 2.
 Writes ``solver_iterations.{csv,md}``.
+
+``against-chord``: fieldsplit and chord with the same (FAST) step control over the first ``--end``
+seconds of the refined mesh's protocol: steps, iterations, wall time, memory and the largest
+difference of their ldf_pct; writes ``solver_against_chord.{csv,md}``.
 
 ``protocol``: the full 855 s protocol on the refined mesh with the fieldsplit preset (plus the
 ``--set`` overrides: e.g. the time scheme and step control), on ``--ranks`` ranks; writes
@@ -208,6 +213,38 @@ REFERENCE_SETS = ['time.scheme="bdf2"', "time.adaptive=true", 'time.predictor="l
                   "solver.rtol=1e-7", "solver.stol=1e-7", "checkpoint.every_steps=25", "checkpoint.keep=1"]
 
 
+def against_chord(args) -> list[dict]:
+    """fieldsplit (FAST) and chord with the same step control on the refined mesh over the first
+    ``--end`` seconds (the first loading ramp, the hold, the unloading onset), on ``--ranks``
+    ranks: the step sequences and ldf_pct of the two presets compared where both have steps
+    (ldf_pct of fieldsplit interpolated onto chord's accepted times), with wall time and memory."""
+    rows, probes = [], {}
+    for preset in ("chord", "fieldsplit"):
+        out = Path(args.work) / f"window_{preset}_end{args.end:g}_r{args.ranks}"
+        sets = mesh_sets("refined") + [f'solver.preset="{preset}"', *FAST, f"time.end={args.end}"]
+        info = run(out, sets, args.ranks, args.fresh)
+        probes[preset] = _ldf(out / "probes.csv")
+        rows.append({"preset": preset, **row("refined", args.ranks, info)})
+    (tc, vc), (tf, vf) = probes["chord"], probes["fieldsplit"]
+    e = np.interp(tc, tf, vf) - np.asarray(vc)
+    same_steps = len(tc) == len(tf) and bool(np.allclose(tc, tf, rtol=0, atol=1e-9))
+    lines = ["| preset | ranks | steps | Newton | Krylov | wall [s] | peak memory per rank [MB] |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['preset']} | {r['ranks']} | {r['steps']} | {r['newton']} | {r['krylov']} | "
+                     f"{float(r['wall_s']):.0f} | {float(r['peak_memory_mb']) / int(r['ranks']):.0f} |")
+    text = "\n".join(lines) + (
+        f"\n\nRefined mesh, Set1, t = 0-{args.end:g} s, both presets with the FAST settings ({' '.join(FAST)}). "
+        f"Accepted times {'identical' if same_steps else 'different'} ({len(tc)} and {len(tf)} outputs). "
+        f"ldf_pct of fieldsplit against chord over t >= 5 s: max |difference| {np.max(np.abs(e)):.2e} %-points, "
+        f"RMS {np.sqrt(np.mean(e ** 2)):.2e}.\n\nMachine: {args.machine}.\n")
+    for r in rows:
+        r.update(max_ldf_diff=float(np.max(np.abs(e))), same_steps=same_steps)
+    write(rows, "solver_against_chord", text)
+    print(text, flush=True)
+    return rows
+
+
 def _resume_or_run(out: Path, sets: list[str], ranks: int) -> dict:
     info_path = out / "run.json"
     if info_path.exists() and json.loads(info_path.read_text())["status"] == "completed":
@@ -249,16 +286,20 @@ def main(argv=None):
     p = sub.add_parser("protocol")
     p.add_argument("--label", default="default", help="names the configuration's row")
     r = sub.add_parser("reference")
-    for q in (p, r):
+    c = sub.add_parser("against-chord")
+    c.add_argument("--end", type=float, default=60.0)
+    for q in (p, r, c):
         q.add_argument("--ranks", type=int, default=2)
+    for q in (p, r):
         q.add_argument("--set", action="append", default=[])
-    for q in (a, p, r):
+    for q in (a, p, r, c):
         q.add_argument("--work", default="/tmp/poroframe-solver")
         q.add_argument("--fresh", action="store_true")
         q.add_argument("--machine", default="this 2-core machine, nothing else running",
                        help="how the machine was used while measuring (written under the table)")
     args = parser.parse_args(argv)
-    return {"iterations": iterations, "protocol": protocol, "reference": reference}[args.what](args)
+    return {"iterations": iterations, "protocol": protocol, "reference": reference,
+            "against-chord": against_chord}[args.what](args)
 
 
 if __name__ == "__main__":

@@ -85,6 +85,16 @@ def test_solver_scaling_refined():
     assert fs[2]["peak_memory_mb"] / 2 < 1024
 
 
+def test_solver_against_chord():
+    """fieldsplit and chord, same step control, refined mesh, first 60 s (about 10 minutes): the same
+    ldf_pct to well below the step control's tolerance."""
+    from benchmarks import solver_scalability
+
+    rows = solver_scalability.main(["against-chord"])
+    assert all(r["status"] == "completed" for r in rows)
+    assert rows[0]["max_ldf_diff"] < 0.02        # %-points; the probe tolerance is 0.2
+
+
 SPACE_TIME_TOY = ["--sets", "1", "--levels", "-3", "0", "--dt", "1", "0.5", "--ref-level", "0", "--ref-dt", "0.5", "--ref-scheme", "bdf2",
                   "--set", "time.end=6", "--checkpoint-steps", "2"]
 
