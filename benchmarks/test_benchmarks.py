@@ -86,13 +86,16 @@ def test_solver_scaling_refined():
 
 
 def test_solver_against_chord():
-    """fieldsplit and chord, same step control, refined mesh, first 60 s (about 10 minutes): the same
-    ldf_pct to well below the step control's tolerance."""
+    """fieldsplit and chord, same step control, refined mesh, first 60 s (about 4 minutes): ldf_pct
+    within the step control's tolerance of each other (Newton's rtol = 1e-5 leaves the two presets'
+    iterates 1e-5 apart, and the step control then picks slightly different steps; at a fixed Δt
+    and rtol 1e-9 they agree to 1e-10, tests/fem/test_solvers.py and scaling_refined)."""
     from benchmarks import solver_scalability
 
     rows = solver_scalability.main(["against-chord"])
     assert all(r["status"] == "completed" for r in rows)
-    assert rows[0]["max_ldf_diff"] < 0.02        # %-points; the probe tolerance is 0.2
+    assert rows[0]["max_ldf_diff"] < 0.2         # %-points: the probe tolerance of FAST
+    assert abs(rows[0]["steps"] - rows[1]["steps"]) <= 0.1 * rows[0]["steps"]
 
 
 SPACE_TIME_TOY = ["--sets", "1", "--levels", "-3", "0", "--dt", "1", "0.5", "--ref-level", "0", "--ref-dt", "0.5", "--ref-scheme", "bdf2",
