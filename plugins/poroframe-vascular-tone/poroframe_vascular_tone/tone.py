@@ -44,12 +44,18 @@ PARAMETERS = (
     Parameter("myogenic_reference", "Pa", 2000.0, "reference transmural pressure Π_ref = p_b − p_s "
               "of the micro-vessels (capillary transmural 1-4 kPa)", float),
     Parameter("initial_signal", "-", 0.0, "s at the start (0: no vasodilation)", float, 0.0, None),
+    Parameter("openness_exponent", "-", 0.0, "m: the dilation acts on the open vessels only, "
+              "g·s → g·s·min(1, ε_b/ε_open)^m (0: on every vessel, compressed or not)", float, 0.0, 8.0),
+    Parameter("open_porosity", "-", 0.08, "ε_open: the vascular porosity of a fully open vessel "
+              "bed in the openness gate (the shipped phalanx scenarios' initial ε_b0)", float, 0.0, 1.0,
+              open_minimum=True),
 )
 
 OMEGA = "oxygen.mass_fraction"
 SOLID_PRESSURE = "interstitium.solid_pressure"
 MOBILITY = "vascular.mobility"
 SIGNAL = "vascular_tone.signal"
+POROSITY = "vascular.porosity"
 FACTOR = "vascular.permeability_factor"      # used by the vascular phase's mobility when provided
 
 
@@ -78,7 +84,12 @@ def update(p, s):
 
 
 def factor(p, s):
-    return LAWS[p["law"]](p["gain"], s.quantity(SIGNAL))
+    """f(g·s·G): the law of the gated signal, G = min(1, ε_b/ε_open)^m (G ≡ 1 for m = 0: then the
+    form is that of the ungated model, exactly)."""
+    signal = s.quantity(SIGNAL)
+    if p["openness_exponent"] > 0:
+        signal = signal * ufl.min_value(1.0, s.quantity(POROSITY) / p["open_porosity"]) ** p["openness_exponent"]
+    return LAWS[p["law"]](p["gain"], signal)
 
 
 def effective_mobility(s):
@@ -95,23 +106,30 @@ def build(parameters, laws) -> Phase:
         τ ds/dt = D(ω) + M(p_b − p_s) − s,                   s(0) = s_0
         D = max(0, 1 − pO2/P_ref),  pO2 = ω/β                O2 deficit, ∈ [0, 1]
         M = c_m · max(0, Π_ref − (p_b − p_s))                myogenic drive (optional, c_m = 0: off)
-        k_b → f(s)·k_b,  f = 1 + g·s  (law "linear")  or  exp(g·s)  (law "exponential")
+        k_b → f·k_b,  f = 1 + g·s·G  (law "linear")  or  exp(g·s·G)  (law "exponential")
+        G = min(1, ε_b/ε_open)^m                             openness gate (m = 0: G = 1)
 
     with ω the O2 mass fraction of the oxygen phase, β = 4.45e-8 per mmHg (Henry's law, the oxygen
     phase's conversion), p_b the blood pressure and p_s the solid pressure. s relaxes to the
     deficit with the time constant τ: it grows during an occlusion, while the tissue's pO2 is
     below P_ref, and is washed out after the release, when the pO2 has recovered; the factor
-    f(s) then opens the vessels (the post-occlusive reactive hyperaemia). Time scheme: backward
+    f(s) then opens the vessels (the post-occlusive reactive hyperaemia). With m > 0 the dilation
+    acts on open vessels only: a vessel compressed to ε_b ≪ ε_open by the load carries no more flow
+    for being dilated, so the signal built during an occlusion shows after the release (with
+    m = 0, f multiplies the flux of the compressed bed as well and raises the ischaemic plateaus
+    with the peaks: benchmarks/results/calibration_compare.md). Time scheme: backward
     Euler, order 1, s_{n+1} = (s_n + (Δt/τ)(D + M)_{n+1})/(1 + Δt/τ), evaluated after each
     converged step from its ω, p_b, p_s (unconditionally stable, s stays in [0, max(s_0, D + M)]).
     The blood flow of a step sees the signal of the last converged step (f(s_n)): the coupling is
-    lagged by one step, also first order, and it leaves the Newton Jacobian unchanged.
+    lagged by one step, also first order, and it leaves the Newton Jacobian unchanged (with m > 0
+    the gate's ε_b is the current iterate's: it enters the Jacobian).
 
     Parameters [unit] (default; physiological range; source in the module docstring):
     ``gain`` g [-] (3; 1–9 for PORH peaks of 2–10 x baseline; g = 0: the model without tone,
     exactly: f ≡ 1), ``time_constant`` τ [s] (30; 10–120), ``reference_pO2`` P_ref [mmHg] (30;
     25–45), ``law`` (linear), ``myogenic_gain`` c_m [1/Pa] (0; 0–1e-3), ``myogenic_reference``
-    Π_ref [Pa] (2000; 1000–4000), ``initial_signal`` s_0 [-] (0).
+    Π_ref [Pa] (2000; 1000–4000), ``initial_signal`` s_0 [-] (0), ``openness_exponent`` m [-]
+    (0; 0–8), ``open_porosity`` ε_open [-] (0.08; the open bed's ε_b, about ε_b0).
 
     Requires the oxygen phase (``oxygen.mass_fraction``) and the vascular phase
     (``vascular.mobility``; with c_m > 0 also ``interstitium.solid_pressure``); provides
@@ -127,7 +145,8 @@ def build(parameters, laws) -> Phase:
         name="vascular_tone",
         quantities=(
             StateQuantity(SIGNAL, lambda s: s.field("tone_signal"), "-", "vasodilator signal s"),
-            StateQuantity(FACTOR, partial(factor, p), "-", "permeability factor f(s)", requires=(SIGNAL,)),
+            StateQuantity(FACTOR, partial(factor, p), "-", "permeability factor f(s)",
+                          requires=(SIGNAL,) + ((POROSITY,) if p["openness_exponent"] > 0 else ())),
         ),
         internal=(InternalVariable("tone_signal", "-", "vasodilator signal s (backward Euler of its ODE)",
                                    p["initial_signal"], partial(update, p), SIGNAL, requires=requires),),

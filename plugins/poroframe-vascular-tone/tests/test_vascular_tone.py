@@ -167,7 +167,9 @@ def phalanx(tmp_path_factory):
     tone = SCENARIOS / "phalanx_tone.toml"
     return {"plain": run_scenario(SCENARIOS / "oxygen_phalanx.toml", root / "plain", SHORT),
             "g0": run_scenario(tone, root / "g0", SHORT + ["phases.vascular_tone.gain=0.0"]),
-            "g10": run_scenario(tone, root / "g10", SHORT + ["phases.vascular_tone.gain=10.0"])}
+            "g10": run_scenario(tone, root / "g10", SHORT + ["phases.vascular_tone.gain=10.0"]),
+            "g10m4": run_scenario(tone, root / "g10m4", SHORT + ["phases.vascular_tone.gain=10.0",
+                                                                 "phases.vascular_tone.openness_exponent=4.0"])}
 
 
 def test_zero_gain_is_the_model_without_the_plugin(phalanx):
@@ -204,6 +206,21 @@ def test_a_gain_raises_the_post_release_flux(phalanx):
     print(f"\npost-release LDF peak: {peak0:.1f} % at g = 0, {peak10:.1f} % at g = 10")
     assert peak10 > 1.1 * peak0
     assert np.all(g10["ldf_pct"][after] > g0["ldf_pct"][after])
+
+
+def test_the_openness_gate_keeps_the_dilation_off_the_compressed_vessels(phalanx):
+    """With m > 0 the dilation acts on open vessels only: under the load (compressed vessels,
+    signal building) the gated flux stays below the ungated one at the same gain; after the
+    release the gated tone still raises the flux above the model without tone."""
+    g0, g10, gated = phalanx["g0"], phalanx["g10"], phalanx["g10m4"]
+    t = g0["time"]
+    load, after = (t > 25.0) & (t < 35.0), t > RELEASE + 5.0
+    assert np.nanmax(g10["tone_factor_ldf"][load]) > 1.2                 # dilated, ungated
+    assert np.all(gated["tone_factor_ldf"][load] < g10["tone_factor_ldf"][load])
+    assert np.all(gated["ldf_pct"][load] < g10["ldf_pct"][load])
+    assert np.all(gated["ldf_pct"][after] > g0["ldf_pct"][after])
+    print(f"\nLDF under load (25-35 s): {np.mean(g0['ldf_pct'][load]):.1f} % without tone, "
+          f"{np.mean(g10['ldf_pct'][load]):.1f} ungated, {np.mean(gated['ldf_pct'][load]):.1f} gated (m = 4)")
 
 
 # ----------------------------------------------------------------------------- start-up errors
