@@ -43,7 +43,9 @@ LEVEL_NAMES = [f"{kind} {c + 1}" for c in CYCLES for kind in ("ischaemia", "hype
 # (name, what, results directory under results/ and under the archive): the comparison's fits
 FITS = (("phalanx_all", "3-parameter fit (E, α, K)", "phalanx_all"),
         ("phalanx_all_stage2", "4-parameter stage-2 fit (E, α, K, L_l)", "phalanx_all_stage2"),
-        ("phalanx_all_tone", "vascular-tone model (E, α, K, g, τ, P_ref)", "calibration_tone"))
+        ("phalanx_all_tone", "vascular-tone model (E, α, K, g, τ, P_ref)", "calibration_tone"),
+        ("phalanx_all_tone_gated", "vascular-tone model, openness gate m = 8 (E, α, K, g, τ, P_ref)",
+         "calibration_tone_gated"))
 TONE = "phalanx_all_tone"
 
 

@@ -108,7 +108,7 @@ def test_table_numbers_and_missing_fit(tmp_path, monkeypatch):
     monkeypatch.setattr(cc, "ROOT", tmp_path)
     monkeypatch.setattr(cc, "ARCHIVE", tmp_path / "archive")
     fits = cc.default_fits({})
-    assert [f.status for f in fits] == ["fitted", "missing", "fitted"]
+    assert [f.status for f in fits] == ["fitted", "missing", "fitted", "missing"]   # no gated fit here
     text = cc.table(fits)
     assert "| phalanx_all_stage2 |" in text and "missing" in _row(text, "phalanx_all_stage2", "## Fits")[2]
     assert "phalanx_all_stage2" not in text[text.index("## Parameters"):]        # nothing invented
@@ -166,7 +166,7 @@ def test_figure_from_the_archived_form(tmp_path, monkeypatch):
     monkeypatch.setattr(cc, "ROOT", tmp_path / "elsewhere")          # no results/: the archive is used
     monkeypatch.setattr(cc, "ARCHIVE", kept)
     fits = cc.default_fits({})
-    assert [f.status for f in fits] == ["fitted", "missing", "fitted"]
+    assert [f.status for f in fits] == ["fitted", "missing", "fitted", "missing"]   # no gated fit here
     assert fits[2].directory == kept / "calibration_tone"
     assert cc.optimum_run(fits[2]) == kept / "calibration_tone" / "evals" / "00001"
     png = tmp_path / "fig" / "calibration_tone.png"
