@@ -181,7 +181,7 @@ class NewtonSolver:
         with b.localForm() as b_local:
             b_local.set(0.0)
         fem_petsc.assemble_vector(b, self._L)
-        if self._bcs_unmet(x):      # after a step's first iteration x meets them: the lifting is 0
+        if self._bcs_unmet(x):      # after a solve's first iteration x meets them: the lifting is 0
             fem_petsc.apply_lifting(b, [self._a], bcs=[self._bcs], x0=[x], alpha=-1.0)
         b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         fem_petsc.set_bc(b, self._bcs, x, -1.0)

@@ -55,7 +55,7 @@ REUSE = {"direct": "none", "lagged": "preconditioner", "chord": "jacobian", "fie
 # Newton iterations per Jacobian assembly within a solve (fem.Reuse.jacobian_lag): fieldsplit's
 # step takes 1.7-1.8 Newton iterations, and the first one's Jacobian serves the second as the
 # Krylov operator (refined mesh, 0-60 s of Set1: Jacobian assemblies -30 %, Newton iterations
-# 54 -> 56; benchmarks/results/solver_protocol.md)
+# 54 -> 56; docs/solvers.md)
 JACOBIAN_LAG = {"fieldsplit": 2}
 
 # the presets whose linear system is built for a block preconditioner: row combinations,
