@@ -117,7 +117,7 @@ def _fieldsplit(solver: Mapping[str, Any]) -> dict:
         "fieldsplit_u_pc_gamg_type": "agg", "fieldsplit_u_pc_gamg_threshold": 0.02,
         "fieldsplit_u_pc_gamg_aggressive_coarsening": 1,
         # one local symmetric SOR sweep per smoothing: +6 % Krylov iterations against Chebyshev(4)
-        # + Jacobi, at 60 % of the cost per V-cycle (benchmarks/results/solver_protocol.md)
+        # + Jacobi, at 60 % of the cost per V-cycle (docs/solvers.md)
         "fieldsplit_u_mg_levels_ksp_type": "richardson", "fieldsplit_u_mg_levels_pc_type": "sor",
         "fieldsplit_u_mg_levels_ksp_max_it": 1,
         "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
