@@ -40,13 +40,18 @@ PROBE = "ldf_pct"
 CYCLES = range(4)
 LEVEL_NAMES = [f"{kind} {c + 1}" for c in CYCLES for kind in ("ischaemia", "hyperaemia")]
 
-# (name, what, results directory under results/ and under the archive): the comparison's fits
+# (name, what, results directory under results/ and under the archive[, why it was stopped]): the
+# comparison's fits; a stopped fit (evaluations, no fit.json, a reason) is listed, not tabulated
 FITS = (("phalanx_all", "3-parameter fit (E, α, K)", "phalanx_all"),
         ("phalanx_all_stage2", "4-parameter stage-2 fit (E, α, K, L_l)", "phalanx_all_stage2"),
-        ("phalanx_all_tone", "vascular-tone model (E, α, K, g, τ, P_ref)", "calibration_tone"),
+        ("phalanx_all_tone", "vascular-tone model (E, α, K, g, τ, P_ref)", "calibration_tone",
+         "its gain went to the lower bound (the tone raised the ischaemic plateaus with the peaks); "
+         "superseded by the gated form, phalanx_all_tone_gated"),
         ("phalanx_all_tone_gated", "vascular-tone model, openness gate m = 8 (E, α, K, g, τ, P_ref)",
-         "calibration_tone_gated"))
-TONE = "phalanx_all_tone"
+         "calibration_tone_gated"),
+        ("phalanx_all_tone_stage2", "vascular-tone model, gate m = 8, from the stage-2 optimum "
+         "(E, α, K, L_l, g, τ, P_ref)", "calibration_tone_stage2"))
+TONES = ("phalanx_all_tone", "phalanx_all_tone_gated", "phalanx_all_tone_stage2")   # the figure: the best of these
 
 
 @dataclass(frozen=True)
@@ -62,9 +67,9 @@ class Fit:
     summary: dict | None = None
 
 
-def locate(name: str, what: str, candidates: list[Path]) -> Fit:
-    """The fit in the first candidate directory that holds a ``fit.json``; else in progress in the
-    first one holding evaluations; else missing."""
+def locate(name: str, what: str, candidates: list[Path], stopped: str = "") -> Fit:
+    """The fit in the first candidate directory that holds a ``fit.json``; else in progress (or
+    ``stopped``, with that reason) in the first one holding evaluations; else missing."""
     for d in candidates:
         if (d / "fit.json").is_file():
             s = _read_fit(d / "fit.json")
@@ -77,8 +82,10 @@ def locate(name: str, what: str, candidates: list[Path]) -> Fit:
         points = sorted((d / "evals").glob("*.json")) if d.is_dir() else []
         if points:
             done = sum(_status(d / "evals" / p.stem) == "completed" for p in points)
-            return Fit(name, what, d, "in progress",
-                       f"{len(points)} evaluations on disk ({done} completed), no fit.json yet")
+            count = f"{len(points)} evaluations on disk ({done} completed)"
+            if stopped:
+                return Fit(name, what, d, "stopped", f"{count}, no fit.json: {stopped}")
+            return Fit(name, what, d, "in progress", f"{count}, no fit.json yet")
     return Fit(name, what, None, "missing", "no results in " + " or ".join(_rel(d) for d in candidates))
 
 
@@ -112,10 +119,10 @@ def _rel(p: Path) -> str:
 
 
 def default_fits(overrides: dict[str, Path]) -> list[Fit]:
-    """The three fits of the comparison, from ``overrides`` (name -> directory) or their default
-    places (results/DIR, then benchmarks/results/archive/DIR)."""
+    """The fits of the comparison, from ``overrides`` (name -> directory) or their default places
+    (results/DIR, then benchmarks/results/archive/DIR)."""
     return [locate(name, what, [overrides[name]] if name in overrides else
-                   [ROOT / "results" / d, ARCHIVE / d]) for name, what, d in FITS]
+                   [ROOT / "results" / d, ARCHIVE / d], *stopped) for name, what, d, *stopped in FITS]
 
 
 # ---------------------------------------------------------------- numbers read from fit.json
@@ -237,7 +244,20 @@ def criteria_lines(fits: list[Fit]) -> list[str]:
             f"Δ: against {fits[0].name}, negative favours the fit; |Δ| > 10 is decisive)")
     if len(samples) > 1:
         note += f" — NOT comparable: the fits have different sample counts {sorted(samples)}"
-    return lines + ["", note, ""]
+        return lines + ["", note, ""]
+    best = min(range(len(fits)), key=lambda i: common[i]["bic"])
+    rivals = sorted(c["bic"] - common[best]["bic"] for i, c in enumerate(common) if i != best)
+    verdict = (f"**Lowest BIC on the common n_eff: {fits[best].name}**"
+               + (f", {rivals[0]:.1f} below the next ({'decisive' if rivals[0] > 10 else 'not decisive'})."
+                  if rivals else "."))
+    return lines + ["", note, "", verdict, ""]
+
+
+def best_by_bic(fits: list[Fit]) -> Fit:
+    """The fitted fit with the lowest BIC on the common n_eff of the fitted fits."""
+    done = [f for f in fits if f.status == "fitted"]
+    rho = common_rho(done)
+    return min(done, key=lambda f: criteria(f.summary, rho)["bic"])
 
 
 def identifiability_lines(f: Fit, reference: Fit | None) -> list[str]:
@@ -412,11 +432,13 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(table(fits))
     print(f"calibration_compare: {args.out} ({', '.join(f'{f.name} {f.status}' for f in fits)})")
-    tone = next(f for f in fits if f.name == TONE)
-    if tone.status == "fitted":
-        print(f"calibration_compare: {tone_figure(tone, args.figure, args.data)}")
+    tones = [f for f in fits if f.name in TONES and f.status == "fitted"]
+    if tones:
+        tone = min(tones, key=lambda f: fit_row(f.summary)["rmse_pct_points"])
+        print(f"calibration_compare: {tone_figure(tone, args.figure, args.data)} ({tone.name}, the tone fit "
+              "with the lowest RMSE)")
     else:
-        print(f"calibration_compare: {TONE} {tone.status}: no figure written")
+        print(f"calibration_compare: no tone fit has finished ({', '.join(TONES)}): no figure written")
     return 0
 
 

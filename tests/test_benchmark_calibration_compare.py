@@ -108,7 +108,7 @@ def test_table_numbers_and_missing_fit(tmp_path, monkeypatch):
     monkeypatch.setattr(cc, "ROOT", tmp_path)
     monkeypatch.setattr(cc, "ARCHIVE", tmp_path / "archive")
     fits = cc.default_fits({})
-    assert [f.status for f in fits] == ["fitted", "missing", "fitted", "missing"]   # no gated fit here
+    assert [f.status for f in fits] == ["fitted", "missing", "fitted", "missing", "missing"]   # no gated fits
     text = cc.table(fits)
     assert "| phalanx_all_stage2 |" in text and "missing" in _row(text, "phalanx_all_stage2", "## Fits")[2]
     assert "phalanx_all_stage2" not in text[text.index("## Parameters"):]        # nothing invented
@@ -129,6 +129,9 @@ def test_table_numbers_and_missing_fit(tmp_path, monkeypatch):
     assert old[1:5] == ["4", "100", "0.500", f"{100 / 3:.1f}"]
     assert float(old[6]) == pytest.approx(100 / 3 * (math.log(2 * math.pi * 4.0) + 1) + 8, abs=0.05)
     assert f"common n_eff = {n_eff:.1f}" in text
+    # the verdict: the tone fit's BIC is 10.6 below the 3-parameter fit's, decisive
+    assert "**Lowest BIC on the common n_eff: phalanx_all_tone**, 10.6 below the next (decisive)." in text
+    assert cc.best_by_bic(fits) is fits[2]
     # identifiability: the tone's parameters, 1.96·SE over the range
     ident = text[text.index("## Identifiability"):]
     assert "gain NOT determined (1.96·SE = 39 % of its range)" in ident
@@ -147,6 +150,10 @@ def test_in_progress_and_bad_argument(tmp_path, capsys):
     assert (f.status, f.summary) == ("in progress", None)
     assert f.note == "2 evaluations on disk (1 completed), no fit.json yet"
     assert "No fit has finished" in cc.table([f])
+    stopped = cc.locate("phalanx_all_tone", "tone", [d], "its gain went to zero")
+    assert (stopped.status, stopped.note) == ("stopped", "2 evaluations on disk (1 completed), no fit.json: "
+                                                         "its gain went to zero")
+    assert "| stopped: 2 evaluations" in cc.table([stopped])
     assert cc.main(["nonsense=" + str(d), "--out", str(tmp_path / "t.md")]) == 2
     assert "expected NAME=DIR" in capsys.readouterr().err and not (tmp_path / "t.md").exists()
     (d / "fit.json").write_text('{"target": {}}')
@@ -166,7 +173,7 @@ def test_figure_from_the_archived_form(tmp_path, monkeypatch):
     monkeypatch.setattr(cc, "ROOT", tmp_path / "elsewhere")          # no results/: the archive is used
     monkeypatch.setattr(cc, "ARCHIVE", kept)
     fits = cc.default_fits({})
-    assert [f.status for f in fits] == ["fitted", "missing", "fitted", "missing"]   # no gated fit here
+    assert [f.status for f in fits] == ["fitted", "missing", "fitted", "missing", "missing"]   # no gated fits
     assert fits[2].directory == kept / "calibration_tone"
     assert cc.optimum_run(fits[2]) == kept / "calibration_tone" / "evals" / "00001"
     png = tmp_path / "fig" / "calibration_tone.png"
