@@ -264,7 +264,10 @@ def _merge(base: dict, over: dict) -> dict:
 
 
 def apply_overrides(raw: dict, overrides: Sequence[str], source: str = "--set") -> tuple[dict, list[str]]:
-    """Apply ``TABLE.KEY=VALUE`` overrides; VALUE is read as TOML (else as a bare string)."""
+    """Apply ``TABLE.KEY=VALUE`` overrides; VALUE is read as TOML (else as a bare string). An
+    override of a phase the scenario does not select is refused: selecting a phase changes the
+    model, and a ``set`` shared by several scenarios (a calibration's, applied to its ``compare``
+    runs too) would silently add it to the ones without it."""
     raw = copy.deepcopy(raw)
     paths = []
     for item in overrides:
@@ -274,6 +277,12 @@ def apply_overrides(raw: dict, overrides: Sequence[str], source: str = "--set") 
         keys = dotted.split(".")
         if len(keys) < 2 or not all(keys):
             raise ScenarioError(f"--set {dotted}", dotted, "expected TABLE.KEY=VALUE with a dotted key")
+        phases = raw.get("phases", {})
+        if keys[0] == "phases" and len(keys) > 2 and isinstance(phases, dict) and keys[1] not in phases:
+            raise ScenarioError(f"{source} {dotted}", dotted,
+                                f"the scenario has no phase {keys[1]!r} (its phases: {', '.join(phases) or 'none'}); "
+                                f"an override changes values, it does not select a phase: add [phases.{keys[1]}] "
+                                "to the scenario file")
         try:
             value = tomllib.loads(f"v = {text}")["v"]
         except tomllib.TOMLDecodeError:

@@ -5,6 +5,7 @@ and nothing written (tests of poroframe.core.scenario and poroframe.core.model t
 import pytest
 
 from poroframe.core import scenario as sc
+from poroframe.errors import ScenarioError
 from poroframe.cli import main
 from poroframe.core.plugin import load_registry
 from tests.helpers import SCENARIOS
@@ -137,6 +138,15 @@ def test_override_is_validated_and_applied():
     assert s.time["dt"] == 0.25
     assert s.blame("phases.solid.E") == "--set phases.solid.E"
     assert s.blame("phases.solid.nu").endswith("terzaghi_column.toml")
+
+
+def test_override_of_a_phase_the_scenario_does_not_select_is_refused(capsys):
+    with pytest.raises(ScenarioError, match=r"no phase 'oxygen' \(its phases: solid, interstitial_fluid\).*"
+                                            r"add \[phases.oxygen\] to the scenario file") as e:
+        sc.load(SCENARIOS / "terzaghi_column.toml", load_registry(), ["phases.oxygen.supply=1.0"])
+    assert e.value.where == "phases.oxygen.supply"
+    r = main(["check", str(SCENARIOS / "terzaghi_column.toml"), "--set", "phases.oxygen.supply=1.0"])
+    assert r == 2 and "--set phases.oxygen.supply" in capsys.readouterr().err
 
 
 def test_scenario_objects_are_frozen():
