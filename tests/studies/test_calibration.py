@@ -152,6 +152,21 @@ def test_another_calibration_in_the_same_directory_is_refused(roundtrip, tmp_pat
         calibration.execute(path, tmp / "out", quiet=True)
 
 
+def test_the_stamp_ignores_metadata_and_the_keys_every_evaluation_sets():
+    """A base scenario whose fitted keys' defaults or name change holds the same evaluations; any
+    other change does not."""
+    from poroframe.studies.calibration import _essential
+
+    def stamp(scenario):
+        return {"scenario": scenario, "set": ["output.every=0"], "probe": "ldf_pct",
+                "parameters": [{"name": "E", "key": "phases.solid.E", "minimum": 1.0, "maximum": 2.0, "log": False}]}
+
+    base = '[metadata]\nname = "a"\n[phases.solid]\nE = 1.5\nnu = 0.3\n'
+    assert _essential(stamp(base)) == _essential(stamp(base.replace('"a"', '"b"').replace("1.5", "1.9")))
+    assert _essential(stamp(base)) != _essential(stamp(base.replace("0.3", "0.4")))
+    assert _essential(stamp(base)) != _essential(stamp(base) | {"set": []})
+
+
 def test_uncertainty_of_a_linear_model_is_the_textbook_one():
     """For r = J θ + e with white e, the covariance is s² (JᵀJ)⁻¹ (no correlation inflation)."""
     rng = np.random.default_rng(3)

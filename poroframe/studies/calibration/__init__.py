@@ -74,18 +74,38 @@ def _log_session(out: Path, wall: float, before: int, after: int) -> None:
 
 
 def _check_same(out: Path, cal: Calibration) -> None:
-    """A calibration directory serves one calibration: its points mean nothing for another."""
+    """A calibration directory serves one calibration: its points mean nothing for another. Two
+    calibrations are the same when their set, parameters (keys, bounds, scales), probe and
+    scenario agree; the scenario is compared without its [metadata] and without the parameters'
+    keys, which every evaluation sets (so a base scenario whose defaults of those keys change
+    still holds the same evaluations)."""
     stamp = {"scenario": sc.dumps(sc.read_toml(cal.scenario)), "set": list(cal.sets),
              "parameters": [{"name": p.name, "key": p.key, "minimum": p.minimum, "maximum": p.maximum,
                              "log": p.log} for p in cal.parameters],
              "probe": cal.table["probe"]}
-    text = json.dumps(stamp, indent=1, sort_keys=True) + "\n"
     f = out / "calibration.json"
-    if f.exists() and f.read_text() != text:
+    if f.exists() and _essential(json.loads(f.read_text())) != _essential(stamp):
         raise ScenarioError(str(out), "", "this directory holds the evaluations of another calibration (scenario, "
                             "set, parameter keys or bounds differ): use another --out")
     if not f.exists():
-        atomic_write(f, text)
+        atomic_write(f, json.dumps(stamp, indent=1, sort_keys=True) + "\n")
+
+
+def _essential(stamp: dict) -> dict:
+    """A calibration.json stamp without what the evaluations do not depend on: the scenario's
+    [metadata] and the values of the keys every evaluation sets (the parameters')."""
+    import tomllib
+
+    raw = tomllib.loads(stamp["scenario"])
+    raw.pop("metadata", None)
+    for p in stamp["parameters"]:
+        *tables, last = p["key"].split(".")
+        node = raw
+        for t in tables:
+            node = node.get(t, {}) if isinstance(node, dict) else {}
+        if isinstance(node, dict):
+            node.pop(last, None)
+    return stamp | {"scenario": sc.dumps(raw)}
 
 
 def _run_compare(cal: Calibration, out: Path, registry) -> list[Path]:
