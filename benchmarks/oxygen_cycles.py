@@ -10,7 +10,7 @@ the load to the release, with its share of the basal value and its time; the low
 volume; the hypoxic tissue (largest volume below ω_crit and when it is above zero); the time from
 the start of the release until the mean pO2 is back to 90 % of basal; the largest mean pO2 after
 the release; and the lowest LDF of the plateau. Then the basal pO2, the hypoxia dose over the
-run, and how well the O2 balance closes: max over the steps of
+run, and how well the O2 balance closes: max over the steps (the rows after the initial one) of
 |storage + advection − supply + consumption| / max(|storage|, |advection|, |supply|, |consumption|).
 
 Times are those of the run (the protocol's time + the stabilisation), in s; pO2 in mmHg.
@@ -83,7 +83,7 @@ def cycle_rows(p: dict[str, np.ndarray], shift: float) -> tuple[list[dict], dict
     terms = np.abs(np.stack([p["o2_storage"], p["o2_advection"], p["o2_supply"], p["o2_consumption"]]))
     defect = np.abs(p["o2_storage"] + p["o2_advection"] - p["o2_supply"] + p["o2_consumption"])
     scale = terms.max(axis=0)
-    ok = scale > 0
+    ok = (scale > 0) & (t > t[0])        # the first row is the initial state: no step, no balance
     totals = {"basal_pO2": basal, "dose_mm3_s": float(p["hypoxia_dose"][-1]) * 1e9,
               "balance": float(np.max(defect[ok] / scale[ok])) if ok.any() else math.nan}
     return rows, totals

@@ -39,6 +39,7 @@ def _run(tmp_path, balance_defect=1e-6):
     supply = np.full_like(t, 3e-11)
     consumption = np.full_like(t, 2.5e-11)
     advection = supply - consumption - storage + balance_defect * 3e-11
+    advection[0] = 0.0                     # the initial state: not a step, no balance (ignored)
     dose = np.cumsum(hyp)
     columns = {"time": t, "load": load, "ldf_pct": ldf, "o2_min_ldf": 0.8 * pO2 * BETA, "pO2_mean_ldf": pO2,
                "hypoxic_fraction": hyp / 1e-7, "hypoxic_volume": hyp, "hypoxia_dose": dose,

@@ -200,8 +200,10 @@ def test_oxygen_mass_balance_closes_with_the_tone_active(phalanx):
 def test_a_gain_raises_the_post_release_flux(phalanx):
     g0, g10 = phalanx["g0"], phalanx["g10"]
     t = g0["time"]
-    before, after = t < 15.0, t > RELEASE
-    np.testing.assert_allclose(g10["ldf_pct"][before], g0["ldf_pct"][before], rtol=1e-3)  # no deficit yet
+    before = np.isfinite(g0["ldf_pct"]) & (g10["tone_signal_ldf"] < 1e-4)      # no deficit yet
+    after = t > RELEASE
+    assert before.sum() >= 3
+    np.testing.assert_allclose(g10["ldf_pct"][before], g0["ldf_pct"][before], rtol=1e-3)
     peak0, peak10 = np.nanmax(g0["ldf_pct"][after]), np.nanmax(g10["ldf_pct"][after])
     print(f"\npost-release LDF peak: {peak0:.1f} % at g = 0, {peak10:.1f} % at g = 10")
     assert peak10 > 1.1 * peak0
