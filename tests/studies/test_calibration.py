@@ -161,8 +161,9 @@ def test_the_stamp_ignores_metadata_and_the_keys_every_evaluation_sets():
         return {"scenario": scenario, "set": ["output.every=0"], "probe": "ldf_pct",
                 "parameters": [{"name": "E", "key": "phases.solid.E", "minimum": 1.0, "maximum": 2.0, "log": False}]}
 
-    base = '[metadata]\nname = "a"\n[phases.solid]\nE = 1.5\nnu = 0.3\n'
-    assert _essential(stamp(base)) == _essential(stamp(base.replace('"a"', '"b"').replace("1.5", "1.9")))
+    base = '[metadata]\nname = "a"\n[phases.solid]\nE = 1.5\nnu = 0.3\n[output]\nplot = true\n'
+    assert _essential(stamp(base)) == _essential(stamp(base.replace('"a"', '"b"').replace("1.5", "1.9")
+                                                       .replace("true", "false")))
     assert _essential(stamp(base)) != _essential(stamp(base.replace("0.3", "0.4")))
     assert _essential(stamp(base)) != _essential(stamp(base) | {"set": []})
 

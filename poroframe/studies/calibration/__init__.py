@@ -76,9 +76,10 @@ def _log_session(out: Path, wall: float, before: int, after: int) -> None:
 def _check_same(out: Path, cal: Calibration) -> None:
     """A calibration directory serves one calibration: its points mean nothing for another. Two
     calibrations are the same when their set, parameters (keys, bounds, scales), probe and
-    scenario agree; the scenario is compared without its [metadata] and without the parameters'
-    keys, which every evaluation sets (so a base scenario whose defaults of those keys change
-    still holds the same evaluations)."""
+    scenario agree; the scenario is compared without its [metadata] and [output] (names, plots,
+    fields: what is written, not what is computed) and without the parameters' keys, which every
+    evaluation sets (so a base scenario whose defaults of those keys change still holds the same
+    evaluations)."""
     stamp = {"scenario": sc.dumps(sc.read_toml(cal.scenario)), "set": list(cal.sets),
              "parameters": [{"name": p.name, "key": p.key, "minimum": p.minimum, "maximum": p.maximum,
                              "log": p.log} for p in cal.parameters],
@@ -93,11 +94,12 @@ def _check_same(out: Path, cal: Calibration) -> None:
 
 def _essential(stamp: dict) -> dict:
     """A calibration.json stamp without what the evaluations do not depend on: the scenario's
-    [metadata] and the values of the keys every evaluation sets (the parameters')."""
+    [metadata], its [output] and the values of the keys every evaluation sets (the parameters')."""
     import tomllib
 
     raw = tomllib.loads(stamp["scenario"])
     raw.pop("metadata", None)
+    raw.pop("output", None)
     for p in stamp["parameters"]:
         *tables, last = p["key"].split(".")
         node = raw
