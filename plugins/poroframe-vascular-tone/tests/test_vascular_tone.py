@@ -165,7 +165,7 @@ def phalanx(tmp_path_factory):
     """Probes of the short oxygenated phalanx: without the plugin, with it at g = 0 and at g = 10."""
     root = tmp_path_factory.mktemp("phalanx")
     tone = SCENARIOS / "phalanx_tone.toml"
-    return {"plain": run_scenario(SCENARIOS / "oxygen_phalanx.toml", root / "plain", SHORT),
+    return {"plain": run_scenario(SCENARIOS / "phalanx_oxygen.toml", root / "plain", SHORT),
             "g0": run_scenario(tone, root / "g0", SHORT + ["phases.vascular_tone.gain=0.0"]),
             "g10": run_scenario(tone, root / "g10", SHORT + ["phases.vascular_tone.gain=10.0"]),
             "g10m4": run_scenario(tone, root / "g10m4", SHORT + ["phases.vascular_tone.gain=10.0",
