@@ -19,6 +19,7 @@ Times are those of the run (the protocol's time + the stabilisation), in s; pO2 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -118,6 +119,11 @@ def main(argv=None) -> int:
     if not (args.run / "probes.csv").is_file():
         print(f"oxygen_cycles: {args.run}: no probes.csv (a results directory of poroframe run is expected)",
               file=sys.stderr)
+        return 2
+    status = json.loads((args.run / "run.json").read_text()).get("status") if (args.run / "run.json").is_file() else None
+    if status != "completed":
+        print(f"oxygen_cycles: {args.run}: the run is {status or 'not a poroframe run'} (run.json), not completed: "
+              "its cycles are not all there", file=sys.stderr)
         return 2
     text = markdown(*cycle_rows(*read_run(args.run)), str(args.run))
     if args.out:

@@ -50,6 +50,7 @@ def _run(tmp_path, balance_defect=1e-6):
     rows = np.stack([columns[n] for n in names], axis=1)
     np.savetxt(d / "probes.csv", rows, delimiter=",", header=",".join(names), comments="")
     (d / "scenario.toml").write_text(f"[time]\nstabilisation = {SHIFT}\n")
+    (d / "run.json").write_text('{"status": "completed"}')
     return d
 
 
@@ -98,3 +99,8 @@ def test_bad_inputs_are_refused_naming_the_file(tmp_path, capsys):
     (d / "scenario.toml").write_text("")
     with pytest.raises(SystemExit, match="o2_min_ldf"):
         oc.read_run(d)
+    (tmp_path / "running").mkdir()
+    running = _run(tmp_path / "running")
+    (running / "run.json").write_text('{"status": "running"}')
+    assert oc.main([str(running)]) == 2
+    assert "the run is running" in capsys.readouterr().err
