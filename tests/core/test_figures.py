@@ -13,7 +13,7 @@ OXYGEN = SCENARIOS / "oxygen_phalanx.toml"
 
 def test_the_main_job_declares_its_summary():
     spec = pf.load(OXYGEN).summary
-    assert spec.panels == (("ldf_pct",), ("pO2_mean_ldf",), ("hypoxic_volume",), ("load",))
+    assert spec.panels == (("ldf_pct",), ("pO2_mean_ldf",), ("hypoxic_volume",), ("tone_signal_ldf",), ("load",))
     assert spec.reference.kind == "ldf" and spec.reference.probe == "ldf_pct"
     assert spec.reference.values["group"] == "all"
 
