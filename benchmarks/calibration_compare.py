@@ -245,7 +245,7 @@ def criteria_lines(fits: list[Fit]) -> list[str]:
     if len(samples) > 1:
         note += f" — NOT comparable: the fits have different sample counts {sorted(samples)}"
         return lines + ["", note, ""]
-    best = min(range(len(fits)), key=lambda i: common[i]["bic"])
+    best = fits.index(best_by_bic(fits))
     rivals = sorted(c["bic"] - common[best]["bic"] for i, c in enumerate(common) if i != best)
     verdict = (f"**Lowest BIC on the common n_eff: {fits[best].name}**"
                + (f", {rivals[0]:.1f} below the next ({'decisive' if rivals[0] > 10 else 'not decisive'})."
