@@ -19,7 +19,9 @@ cells) under probe control at 0.05 %-points (``--ref-level``, ``--ref-dt``, ``--
 largest of ``--ranks``; it is the ladder's own run when that is in the ladder, not a second one). Its
 convergence check is the run with half its resolution in space and time: 3 levels coarser (2× the
 element sizes) and 2× every Δt — for a controlled run the tolerance × 8, BDF2's local error growing as
-Δt³. On big meshes pass the Newton tolerance of a big mesh (docs/solvers.md), e.g. the reference:
+Δt³. With the runs 1 and 2 levels coarser at tolerances × 2 and × 4 (``coarser``: space and time
+refined together), the report gives the observed order of the differences and the Richardson
+projection of the reference's own error. On big meshes pass the Newton tolerance of a big mesh (docs/solvers.md), e.g. the reference:
 ``run --only-reference --sets 1 --ranks 2 --set solver.rtol=1e-7 --set solver.stol=1e-7``.
 Every run also records the LDF integral itself (probe ``ldf``, added by ``--set``).
 
@@ -204,6 +206,44 @@ def half_resolution(run: Run) -> Run:
     if tol is None:
         return Run(run.set, f"L{lvl - 3}", 2 * run.dt, run.scheme)
     return Run(run.set, f"L{lvl - 3}", run.dt, f"{base}{ADAPTIVE}{tol * HALF_TOLERANCE:g}")
+
+
+def coarser(run: Run, levels: int) -> Run:
+    """The probe-controlled run ``levels`` refinement levels coarser in space and as much coarser in
+    time: element sizes × 2^(levels/3), so every Δt × 2^(levels/3) and BDF2's tolerance (∝ Δt³) ×
+    2^levels. ``coarser(run, 3) == half_resolution(run)``. The sequence L5@0.4, L6@0.2, L7@0.1,
+    L8@0.05 refines space and time together, so that its differences give one observed order."""
+    base, tol = scheme_parts(run.scheme)
+    lvl = rung_level(run.rung)
+    if tol is None or lvl is None:
+        raise ValueError(f"coarser: {run.name}: needs a generated rung and a probe-controlled scheme")
+    return Run(run.set, f"L{lvl - levels}", run.dt, f"{base}{ADAPTIVE}{tol * 2.0 ** levels:g}")
+
+
+def observed_order(d_a: float, d_b: float, r_a: float, r_b: float) -> float:
+    """The order p with (r_a^p − 1)/(r_b^p − 1) = d_a/d_b: d_a, d_b the differences of two coarser
+    runs from a finest one whose sizes are r_a > r_b > 1 times the finest's, if each error is C·h^p
+    (Richardson). NaN when no p in (0.05, 8) fits (not in the asymptotic range)."""
+    if not (r_a > r_b > 1.0 and d_a > 0.0 and d_b > 0.0):
+        return math.nan
+    target = d_a / d_b
+
+    def g(p):
+        return (r_a ** p - 1.0) / (r_b ** p - 1.0) - target
+
+    lo, hi = 0.05, 8.0          # g increases with p: from ≈ ln r_a/ln r_b to (r_a/r_b)^p
+    if g(lo) > 0 or g(hi) < 0:
+        return math.nan
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if g(mid) < 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def richardson_error(d_a: float, r_a: float, p: float) -> float:
+    """The finest run's own error estimated from its difference d_a to a run r_a times coarser, at
+    order p: d_a/(r_a^p − 1). Halving its sizes would change it by this × (1 − 2^-p)."""
+    return d_a / (r_a ** p - 1.0) if np.isfinite(p) and p > 0 else math.nan
 
 
 def plan(sets: Iterable[int] = SETS, rungs: Iterable[int | str] = (*LEVELS, *PUBLISHED),
@@ -764,19 +804,35 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, converged, 
 
 
 def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
-    """The reference against the run with half its resolution in space (3 levels coarser) and time."""
+    """The reference against the run with half its resolution in space (3 levels coarser) and time;
+    with the runs 1 and 2 levels coarser (``coarser``) also the observed order of the difference and
+    the Richardson projection of the reference's own error and of the change on halving it."""
     lines = []
     for s, ref in sorted(refs.items()):
         if rung_level(ref.rung) is None:
             continue
         half = half_resolution(ref)
-        if (s, ref.name) in probes and (s, half.name) in probes:
-            rmse, emax, _ = errors_against(probes[s, ref.name], probes[s, half.name])
-            ok = "meets" if rmse < 0.2 else "does NOT meet"
-            lines.append(f"- Set{s}: {half.name} against {ref.name}: RMSE {rmse:.3f}, max {emax:.3f} %-points "
-                         f"({ok} the < 0.2 %-point criterion)")
-        else:
+        if (s, ref.name) not in probes or (s, half.name) not in probes:
             lines.append(f"- Set{s}: needs {ref.name} and {half.name}")
+            continue
+        rmse, emax, _ = errors_against(probes[s, ref.name], probes[s, half.name])
+        ok = "meets" if rmse < 0.2 else "does NOT meet"
+        lines.append(f"- Set{s}: {half.name} against {ref.name}: RMSE {rmse:.3f}, max {emax:.3f} %-points "
+                     f"({ok} the < 0.2 %-point criterion)")
+        if scheme_parts(ref.scheme)[1] is None:
+            continue
+        for k in (2, 1):
+            mid = coarser(ref, k)
+            if (s, mid.name) not in probes:
+                lines.append(f"  - the observed order needs {mid.name} too")
+                continue
+            d_k = errors_against(probes[s, ref.name], probes[s, mid.name])[0]
+            p = observed_order(rmse, d_k, 2.0, 2.0 ** (k / 3))
+            e = richardson_error(rmse, 2.0, p)
+            lines.append(f"  - {mid.name} against {ref.name}: RMSE {d_k:.3f}; observed order of the space–time "
+                         f"difference (with {half.name}) p = {p:.2f}; projection (Richardson, assumes the "
+                         f"asymptotic range): the reference's own error {e:.3f}, the change on halving its "
+                         f"sizes and steps {e * (1 - 2.0 ** -p):.3f} %-points RMS")
     return lines
 
 

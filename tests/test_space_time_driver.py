@@ -222,3 +222,42 @@ def test_the_reference_runs_on_the_largest_rank_count():
 def test_pareto_front():
     pts = [(10.0, 1.0), (5.0, 2.0), (20.0, 1.5), (30.0, 0.1), (1.0, 3.0)]
     assert st.pareto_front(pts) == [(1.0, 3.0), (5.0, 2.0), (10.0, 1.0), (30.0, 0.1)]
+
+
+def test_coarser_refines_space_and_time_together_and_matches_half_resolution():
+    ref = st.Run(1, "L8", 1.0, "bdf2@0.05", 2)
+    assert st.coarser(ref, 3) == st.half_resolution(ref) == st.Run(1, "L5", 1.0, "bdf2@0.4")
+    assert st.coarser(ref, 1) == st.Run(1, "L7", 1.0, "bdf2@0.1")
+    assert st.coarser(ref, 2) == st.Run(1, "L6", 1.0, "bdf2@0.2")
+    with pytest.raises(ValueError):
+        st.coarser(st.Run(1, "L8", 1.0, "bdf2"), 1)
+    with pytest.raises(ValueError):
+        st.coarser(st.Run(1, "refined", 1.0, "bdf2@0.1"), 1)
+
+
+@pytest.mark.parametrize("p", [0.7, 1.0, 2.0, 3.0])
+def test_observed_order_and_richardson_recover_a_power_law(p):
+    h8, c = 1.0, 0.3
+    err = {k: c * (h8 * 2.0 ** (k / 3)) ** p for k in (0, 2, 3)}      # k levels coarser than the finest
+    d3, d2 = err[3] - err[0], err[2] - err[0]
+    got = st.observed_order(d3, d2, 2.0, 2.0 ** (2 / 3))
+    assert got == pytest.approx(p, rel=1e-6)
+    assert st.richardson_error(d3, 2.0, got) == pytest.approx(err[0], rel=1e-5)
+    assert math.isnan(st.observed_order(d3, d3 * 2, 2.0, 2.0 ** (2 / 3)))   # the nearer run further away
+    assert math.isnan(st.observed_order(0.0, d2, 2.0, 1.5))
+
+
+def test_convergence_lines_give_the_order_from_the_coarser_runs():
+    ref = st.Run(1, "L8", 1.0, "bdf2@0.05", 2)
+    t = np.linspace(0.0, 855.0, 200)
+    shape = np.sin(t / 50.0)
+    probes = {(1, ref.name): {"time": t, "ldf_pct": 100 + 0.1 * shape}}
+    for k in (1, 2, 3):                                  # error 0.1·h^2 with h8 = 1
+        probes[1, st.coarser(ref, k).name] = {"time": t, "ldf_pct": 100 + 0.1 * 2.0 ** (2 * k / 3) * shape}
+    lines = st.convergence_lines(probes, {1: ref})
+    assert "does NOT meet" in lines[0]
+    assert lines[1].count("p = 2.00") == 1 and lines[2].count("p = 2.00") == 1
+    rms = 0.1 * np.sqrt(np.mean(shape[t >= st.T_STABILISATION] ** 2))   # the reference's own error
+    assert f"own error {rms:.3f}" in lines[1]
+    del probes[1, "L7_1_bdf2@0.1"]
+    assert "needs L7_1_bdf2@0.1" in st.convergence_lines(probes, {1: ref})[2]
