@@ -836,6 +836,54 @@ def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
     return lines
 
 
+def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion: float = 0.2) -> list[str]:
+    """The change of a probe-controlled reference on halving its sizes and its steps, split: in space,
+    the runs 1–3 levels coarser at the reference's own tolerance (their differences give the observed
+    order p and the Richardson projection of the change on halving the sizes, e·(1 − 2^-p)); in time,
+    measured on a cheaper rung run at the reference's tolerance and at 1/8 of it (Δt ∝ TOL^(1/3): the
+    steps halved), taken as independent of the mesh. Their sum bounds the change of both halved
+    (triangle inequality)."""
+    lines = []
+    for s, ref in sorted(refs.items()):
+        base, tol = scheme_parts(ref.scheme)
+        lvl = rung_level(ref.rung)
+        if tol is None or lvl is None or (s, ref.name) not in probes:
+            continue
+        r = probes[s, ref.name]
+        space = {k: errors_against(r, probes[s, c.name])[0] for k in (3, 2, 1)
+                 if (s, (c := Run(s, f"L{lvl - k}", ref.dt, ref.scheme)).name) in probes}
+        for k, d in sorted(space.items(), reverse=True):
+            lines.append(f"- Set{s}, space: L{lvl - k} at the reference's tolerance {tol:g} against it: RMSE {d:.3f}")
+        change_space = math.nan
+        if len(space) >= 2:
+            (ka, da), (kb, db) = sorted(space.items(), reverse=True)[:2]
+            p = observed_order(da, db, 2.0 ** (ka / 3), 2.0 ** (kb / 3))
+            e = richardson_error(da, 2.0 ** (ka / 3), p)
+            change_space = e * (1 - 2.0 ** -p) if np.isfinite(p) else math.nan
+            lines.append(f"  - observed order p = {p:.2f} (L{lvl - ka}, L{lvl - kb}); projection (Richardson, assumes the "
+                         f"asymptotic range): the reference's space error {e:.3f}, the change on halving its sizes "
+                         f"{change_space:.3f} %-points RMS")
+        elif space:
+            lines.append("  - the observed order needs a second coarser rung at the same tolerance")
+        fine = f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}"
+        pairs = [(g, errors_against(probes[s, Run(s, g, ref.dt, fine).name], probes[s, Run(s, g, ref.dt, ref.scheme).name])[0])
+                 for g in sorted({k[1].split("_")[0] for k in probes if k[0] == s and k[1].startswith("L")},
+                                 key=rung_level)
+                 if (s, Run(s, g, ref.dt, fine).name) in probes and (s, Run(s, g, ref.dt, ref.scheme).name) in probes]
+        change_time = pairs[-1][1] if pairs else math.nan          # on the finest such rung
+        for g, d in pairs:
+            lines.append(f"- Set{s}, time: {g} at tolerance {tol:g} against {g} at {tol / HALF_TOLERANCE:g} (the steps "
+                         f"halved): RMSE {d:.3f} (measured)")
+        if not pairs:
+            lines.append(f"- Set{s}, time: needs a rung run at tolerances {tol:g} and {tol / HALF_TOLERANCE:g}")
+        if np.isfinite(change_space) and np.isfinite(change_time):
+            total = change_space + change_time
+            ok = "meets" if total < criterion else "does NOT meet"
+            lines.append(f"- Set{s}: halving both changes the reference by at most {change_space:.3f} + {change_time:.3f} "
+                         f"= {total:.3f} %-points RMS (space part projected; {ok} the < {criterion:g} criterion)")
+    return lines
+
+
 def pareto_front(points: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
     """The (wall time, error) points that no faster point beats in error, by increasing wall time."""
     front, best = [], math.inf
@@ -903,7 +951,8 @@ def cmd_report(expected: Sequence[Run], refs_all: Mapping[int, Run], args) -> di
     missing, failed = missing_runs(expected, stats)
     out.mkdir(parents=True, exist_ok=True)
     (out / "space_time.md").write_text(report_md(rows, tables, refs_all, best, incomplete, missing, failed,
-                                                 convergence_lines(probes, refs_all), _shown(results)))
+                                                 convergence_lines(probes, refs_all)
+                                                 + split_convergence_lines(probes, refs_all), _shown(results)))
     keys = ["set", "rung", "cells", "dofs", "dt", "scheme", "ranks", "status", "is_reference", "rmse", "max_err",
             "rmse_at5",
             "wall_time_s", "peak_memory_mb", "steps", "newton_iterations", "linear_iterations", "segments", "host"]

@@ -261,3 +261,22 @@ def test_convergence_lines_give_the_order_from_the_coarser_runs():
     assert f"own error {rms:.3f}" in lines[1]
     del probes[1, "L7_1_bdf2@0.1"]
     assert "needs L7_1_bdf2@0.1" in st.convergence_lines(probes, {1: ref})[2]
+
+
+def test_split_convergence_separates_space_and_time():
+    ref = st.Run(1, "L8", 1.0, "bdf2@0.05", 2)
+    t = np.linspace(0.0, 855.0, 300)
+    shape = np.cos(t / 40.0)
+    probes = {(1, ref.name): {"time": t, "ldf_pct": 100 + 0.05 * shape}}
+    for k in (3, 2):                                 # space error 0.05·h with h8 = 1 (order 1)
+        probes[1, f"L{8 - k}_1_bdf2@0.05"] = {"time": t, "ldf_pct": 100 + 0.05 * 2.0 ** (k / 3) * shape}
+    lines = st.split_convergence_lines(probes, {1: ref})
+    assert any("p = 1.00" in x for x in lines)
+    assert any("needs a rung run at tolerances 0.05 and 0.00625" in x for x in lines)
+    probes[1, "L3_1_bdf2@0.00625"] = {"time": t, "ldf_pct": 100 + 0.02 * np.sin(t / 30.0)}
+    probes[1, "L3_1_bdf2@0.05"] = {"time": t, "ldf_pct": 100 + 0.02 * np.sin(t / 30.0) + 0.03}
+    lines = st.split_convergence_lines(probes, {1: ref})
+    keep = t >= st.T_STABILISATION
+    space = 0.05 * np.sqrt(np.mean(shape[keep] ** 2)) * 0.5          # own error × (1 − 2^-1)
+    last = lines[-1]
+    assert "0.030 (measured)" in lines[-2] and f"{space:.3f} + 0.030" in last and "meets" in last
