@@ -982,6 +982,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--ref-dt", type=float, default=REF_DT, help="the reference's Δt (its first Δt if adaptive)")
     p.add_argument("--ref-scheme", type=_scheme, default=REF_SCHEME)
     p.add_argument("--only-reference", action="store_true", help="only the references of the sets")
+    p.add_argument("--without-reference", action="store_true", help="the selected runs without the "
+                   "references (which a run selection otherwise includes)")
     p.add_argument("--max-hours", type=float, default=0.0, help="leave out the runs estimated to take "
                    "longer (not the references); 0: none left out")
     p.add_argument("--work", default=str(WORK), help="run directories (fields, checkpoints: not committed)")
@@ -1012,6 +1014,10 @@ def main(argv=None):
     runs = plan(args.sets, args.levels, args.dt, args.schemes, args.ranks, args.ref_level, args.ref_dt,
                 args.only_reference, args.ref_scheme)
     refs = {reference_of(s, args.ref_level, args.ref_dt, max(args.ranks), args.ref_scheme) for s in args.sets}
+    if args.without_reference:
+        if args.only_reference:
+            raise SystemExit("space_time: --only-reference and --without-reference exclude each other")
+        runs = [r for r in runs if r not in refs]
     if args.command == "plan":
         return cmd_plan(runs, refs, args)
     if args.command == "run":

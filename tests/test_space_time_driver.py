@@ -280,3 +280,15 @@ def test_split_convergence_separates_space_and_time():
     space = 0.05 * np.sqrt(np.mean(shape[keep] ** 2)) * 0.5          # own error × (1 − 2^-1)
     last = lines[-1]
     assert "0.030 (measured)" in lines[-2] and f"{space:.3f} + 0.030" in last and "meets" in last
+
+
+def test_without_reference_leaves_the_references_out(capsys):
+    args = ["plan", "--sets", "1", "--levels", "3", "--dt", "1", "--schemes", "bdf2@0.05", "--ranks", "2",
+            "--work", "/nonexistent-space-time"]
+    st.main(args)
+    assert "L8_1_bdf2@0.05_r2" in capsys.readouterr().out
+    st.main(args + ["--without-reference"])
+    out = capsys.readouterr().out
+    assert "L8_1_bdf2@0.05" not in out and "L3_1_bdf2@0.05_r2" in out
+    with pytest.raises(SystemExit, match="exclude"):
+        st.main(args + ["--without-reference", "--only-reference"])
