@@ -292,3 +292,26 @@ def test_without_reference_leaves_the_references_out(capsys):
     assert "L8_1_bdf2@0.05" not in out and "L3_1_bdf2@0.05_r2" in out
     with pytest.raises(SystemExit, match="exclude"):
         st.main(args + ["--without-reference", "--only-reference"])
+
+
+def test_an_interrupted_reference_reports_over_its_span_and_is_replaced_when_complete(tmp_path):
+    work, results = tmp_path / "work", tmp_path / "results"
+    ref, run = st.Run(1, "L8", 1.0, "bdf2@0.05", 2), st.Run(1, "L5", 1.0, "bdf2@0.4", 2)
+    d = st.run_dir(work, ref)
+    d.mkdir(parents=True)
+    t = np.arange(0.0, 370.0, 1.0)
+    (d / "probes.csv").write_text("time,ldf_pct,ldf\n" + "".join(f"{v},{100 + 0.01 * v},{1 + v}\n" for v in t))
+    assert st.keep_partial(ref, work, results) == pytest.approx(369.0)
+    csv_path, json_path = st.result_paths(results, run)
+    tr = np.arange(0.0, 855.1, 2.0)
+    csv_path.write_text("time,ldf_pct\n" + "".join(f"{v},{100 + 0.01 * v + 0.3}\n" for v in tr))
+    json_path.write_text(json.dumps({"set": 1, "rung": "L5", "dt": 1.0, "scheme": "bdf2@0.4", "ranks": 2,
+                                     "name": run.name, "status": "completed", "wall_time_s": 10.0, "cells": 32015}))
+    st.main(["report", "--sets", "1", "--results", str(results), "--out", str(tmp_path / "out")])
+    md = (tmp_path / "out" / "space_time.md").read_text()
+    assert "partial: not completed, up to t = 369 s" in md and "not determined while a reference is partial" in md
+    assert "L5_1_bdf2@0.4 against L8_1_bdf2@0.05: RMSE 0.300" in md
+    # completed: the partial file goes
+    (d / "run.json").write_text(json.dumps({"status": "completed", "statistics": {"wall_time_s": 5.0}}))
+    st.collect(ref, work, results, True)
+    assert not st.partial_path(results, ref).exists() and st.result_paths(results, ref)[0].exists()
