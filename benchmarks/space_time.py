@@ -921,6 +921,17 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
                          f"halved): RMSE {d:.3f} (measured)")
         if not pairs:
             lines.append(f"- Set{s}, time: needs a rung run at tolerances {tol:g} and {tol / HALF_TOLERANCE:g}")
+        if len(pairs) >= 2:          # does the time error depend on the mesh? (the change's change)
+            (ga, _), (gb, _) = pairs[-2], pairs[-1]
+            fine_a, coarse_a, fine_b, coarse_b = (probes[s, Run(s, g, ref.dt, sc).name]
+                                                  for g in (ga, gb) for sc in (fine, ref.scheme))
+            delta_a = {"time": fine_a["time"], "ldf_pct": fine_a["ldf_pct"]
+                       - np.interp(fine_a["time"], coarse_a["time"], coarse_a["ldf_pct"])}
+            delta_b = {"time": fine_b["time"], "ldf_pct": fine_b["ldf_pct"]
+                       - np.interp(fine_b["time"], coarse_b["time"], coarse_b["ldf_pct"])}
+            dd = errors_against(delta_b, delta_a)[0]
+            lines.append(f"  - the change on halving the steps, {ga} against {gb}: RMSE {dd:.3f} (how much the time "
+                         "error depends on the mesh)")
         if np.isfinite(change_space) and np.isfinite(change_time):
             total = change_space + change_time
             ok = "meets" if total < criterion else "does NOT meet"

@@ -280,6 +280,10 @@ def test_split_convergence_separates_space_and_time():
     space = 0.05 * np.sqrt(np.mean(shape[keep] ** 2)) * 0.5          # own error × (1 − 2^-1)
     last = lines[-1]
     assert "0.030 (measured)" in lines[-2] and f"{space:.3f} + 0.030" in last and "meets" in last
+    probes[1, "L5_1_bdf2@0.00625"] = dict(probes[1, "L5_1_bdf2@0.05"])      # no time error on L5
+    lines = st.split_convergence_lines(probes, {1: ref})
+    assert any("L3 against L5: RMSE 0.030" in x for x in lines)      # 0.03 shift on L3, none on L5
+    assert "+ 0.000 =" in lines[-1]                                    # the finest rung's change counts
 
 
 def test_without_reference_leaves_the_references_out(capsys):
