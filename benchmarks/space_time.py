@@ -97,6 +97,7 @@ PUBLISHED_RUN = ("refined", 1.0, "backward_euler")      # the study's configurat
 STUDY_RUNGS = {"coarse": 5.5, "refined": 2.2, "L7": 0.5}  # the paper's RMSE [%] of its 25k, 44k, 125k
 T_STABILISATION = 5.0          # s: ldf_pct is relative to its value here
 STUDY_WINDOW = (5.0, 155.0)    # s: the study's "first 150 s of the experiment"
+STUDY_SPACING = 1.0            # s: its outputs (Δt = 1 s), where its metric sums
 TARGET_RMSE = 1.0              # %-points: the defaults' criterion
 QUANTITIES = ("ldf_pct", "ldf_z_pct", "ldf")
 # the LDF integral itself (∫_LDF |ε_b(v_b − v_s)| dV [m⁴/s]): a run whose steps miss t = 5 s reports
@@ -368,10 +369,18 @@ def renormalised(run: Mapping[str, np.ndarray], t_ref: float = T_STABILISATION) 
 
 
 def study_rmse(ref: Mapping[str, np.ndarray], run: Mapping[str, np.ndarray], quantity: str = "ldf_pct",
-               window: tuple[float, float] = STUDY_WINDOW) -> float:
-    """The study's metric (1/N)·sqrt(Σ(LDF − LDF_ref)²) over the window (= RMSE/sqrt(N))."""
-    rmse, _, n = errors_against(ref, run, quantity, *window)
-    return rmse / math.sqrt(n) if n else math.nan
+               window: tuple[float, float] = STUDY_WINDOW, spacing: float = STUDY_SPACING) -> tuple[float, float, int]:
+    """The study's metric (1/N)·sqrt(Σ(LDF − LDF_ref)²) over the window, sampled every ``spacing`` s
+    (its Δt = 1 s outputs; both runs linearly interpolated there, so that a run with other steps is
+    sampled as the study's were): (metric, plain RMSE = metric·sqrt(N), N); NaN when a run does not
+    cover the window."""
+    grid = np.arange(window[0], window[1] + 1e-9, spacing)
+    rt, ft = np.asarray(run["time"]), np.asarray(ref["time"])
+    if grid.size == 0 or min(rt[0], ft[0]) > grid[0] + 1e-9 or min(rt[-1], ft[-1]) < grid[-1] - 1e-9:
+        return math.nan, math.nan, 0
+    e = np.interp(grid, rt, np.asarray(run[quantity])) - np.interp(grid, ft, np.asarray(ref[quantity]))
+    rmse = float(np.sqrt(np.mean(e ** 2)))
+    return rmse / math.sqrt(grid.size), rmse, int(grid.size)
 
 
 def cheapest_within(rows: Sequence[Mapping], sets: Sequence[int] = SETS,
@@ -743,21 +752,28 @@ def error_rows(stats: Sequence[dict], probes: Mapping, refs: Mapping[int, Run]) 
     return rows
 
 
-def mesh_table(stats: Sequence[dict], probes: Mapping, set_: int) -> list[dict]:
-    """The study's metric: each rung at Δt = 1 s backward Euler (1 rank) against the finest such rung."""
-    dt, scheme = PUBLISHED_RUN[1], PUBLISHED_RUN[2]
+def mesh_table(stats: Sequence[dict], probes: Mapping, set_: int, dt: float = PUBLISHED_RUN[1],
+               scheme: str = PUBLISHED_RUN[2], against: tuple[str, dict] | None = None) -> list[dict]:
+    """The study's metric: each rung at one Δt and scheme (default: Δt = 1 s backward Euler, the
+    study's) against the finest such rung, or against ``against`` = (its name, its probes)."""
     cand = [s for s in stats if s["set"] == set_ and s["dt"] == dt and s["scheme"] == scheme
-            and s["ranks"] == 1 and (set_, s["name"]) in probes]
+            and s.get("status") == "completed" and (set_, s["name"]) in probes]
+    best = {}
+    for s in cand:                                  # one row per rung: its fewest ranks
+        if s["rung"] not in best or s["ranks"] < best[s["rung"]]["ranks"]:
+            best[s["rung"]] = s
+    cand = sorted(best.values(), key=lambda s: s.get("cells") or 0)
     if not cand:
         return []
-    finest = max(cand, key=lambda s: s.get("cells") or 0)
-    ref = probes[set_, finest["name"]]
+    if against is None:
+        finest = cand[-1]
+        against = (finest["rung"], probes[set_, finest["name"]])
     rows = []
-    for s in sorted(cand, key=lambda s: s.get("cells") or 0):
-        p = probes[set_, s["name"]]
-        rmse, _, n = errors_against(ref, p, "ldf_pct", *STUDY_WINDOW)
-        rows.append({"set": set_, "rung": s["rung"], "cells": s.get("cells"), "study_rmse": study_rmse(ref, p),
-                     "rmse": rmse, "n": n, "paper": STUDY_RUNGS.get(s["rung"]), "against": finest["rung"]})
+    for s in cand:
+        metric, rmse, n = study_rmse(against[1], probes[set_, s["name"]])
+        rows.append({"set": set_, "rung": s["rung"], "cells": s.get("cells"), "scheme": scheme, "dt": dt,
+                     "study_rmse": metric, "rmse": rmse, "n": n, "paper": STUDY_RUNGS.get(s["rung"]),
+                     "against": against[0]})
     return rows
 
 
@@ -795,11 +811,12 @@ def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
 
 
 def mesh_md(table: Sequence[dict]) -> list[str]:
-    lines = ["| set | rung | cells | (1/N)·sqrt(Σe²) [%] | paper [%] | RMSE [%-pt] | N | against |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| set | rung | cells | time scheme | (1/N)·sqrt(Σe²) [%] | paper [%] | RMSE [%-pt] | N | against |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for t in table:
-        lines.append(f"| Set{t['set']} | {t['rung']} | {_f(t['cells'], '{}')} | {_f(t['study_rmse'], '{:.3f}')} | "
-                     f"{_f(t['paper'], '{}')} | {_f(t['rmse'])} | {t['n']} | {t['against']} |")
+        lines.append(f"| Set{t['set']} | {t['rung']} | {_f(t['cells'], '{}')} | Δt {t['dt']:g} s {t['scheme']} | "
+                     f"{_f(t['study_rmse'], '{:.4f}')} | {_f(t['paper'], '{}')} | {_f(t['rmse'])} | {t['n']} | "
+                     f"{t['against']} |")
     return lines + [""]
 
 
@@ -826,10 +843,13 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
         out += ladder_md(rows, s)
     out += ["## The study's mesh-convergence table", "",
             f"The study's metric (1/N)·sqrt(Σ(LDF − LDF_ref)²) of ldf_pct over t ∈ [{STUDY_WINDOW[0]:g}, "
-            f"{STUDY_WINDOW[1]:g}] s (its first 150 s of the experiment), N time points, Δt = 1 s backward Euler, "
-            "against the finest rung at the same Δt; the paper's values next to the rungs taken as its 25k "
-            "(coarse), 44k (refined, locally refined) and 125k (L7) meshes. RMSE: the plain sqrt(mean e²).", ""]
-    out += mesh_md(tables) if tables else ["no Δt = 1 s backward-Euler runs yet", ""]
+            f"{STUDY_WINDOW[1]:g}] s (its first 150 s of the experiment), sampled every {STUDY_SPACING:g} s as its "
+            "outputs were (N points; each run linearly interpolated there): at Δt = 1 s backward Euler (the "
+            "study's steps) against the finest rung at the same Δt, and at the reference's probe-controlled "
+            "steps against the reference (so that the time error, common to the first, is small in the second); "
+            "the paper's values next to the rungs taken as its 25k (coarse), 44k (refined, locally refined) and "
+            "125k (L7) meshes. RMSE: the plain sqrt(mean e²).", ""]
+    out += mesh_md(tables) if tables else ["no runs for it yet", ""]
     out += ["## Cheapest configuration with ≤ 1 %-point RMSE for all three sets", ""]
     if partial:
         out.append("not determined while a reference is partial (" + ", ".join(f"Set{s}" for s in sorted(partial)) + ")")
@@ -1004,6 +1024,10 @@ def cmd_report(expected: Sequence[Run], refs_all: Mapping[int, Run], args) -> di
     partial = partial_references(results, refs_all, probes)
     rows = error_rows(stats, probes, refs_all)
     tables = [t for s in SETS for t in mesh_table(stats, probes, s)]
+    for s, ref in sorted(refs_all.items()):        # the same metric at the reference's own steps
+        if (s, ref.name) in probes:
+            tables += [t for t in mesh_table(stats, probes, s, ref.dt, ref.scheme, (ref.name, probes[s, ref.name]))
+                       if t["rung"] != ref.rung]
     best, incomplete = cheapest_within([r for r in rows if r.get("status") == "completed"])
     missing, failed = missing_runs(expected, stats)
     out.mkdir(parents=True, exist_ok=True)

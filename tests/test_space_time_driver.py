@@ -136,8 +136,9 @@ def test_errors_interpolate_the_run_onto_the_reference_times():
     assert emax == pytest.approx(3.0) and rmse == pytest.approx(3.0 / math.sqrt(11))
     short = {"time": np.arange(0.0, 8.01, 1.0), "ldf_pct": 100 + np.arange(0.0, 8.01, 1.0)}
     assert math.isnan(st.errors_against(ref, short)[0])
-    # the study's metric is the RMSE over the window divided by sqrt(N)
-    assert st.study_rmse(ref, run, window=(5.0, 10.0)) == pytest.approx(1.0 / math.sqrt(11))
+    # the study's metric is the RMSE over the window, sampled every second as its outputs, over sqrt(N)
+    assert st.study_rmse(ref, run, window=(5.0, 10.0)) == (pytest.approx(1.0 / math.sqrt(6)), pytest.approx(1.0), 6)
+    assert math.isnan(st.study_rmse(ref, short, window=(5.0, 10.0))[0])
 
 
 def test_cheapest_configuration_within_one_point_for_all_sets():
@@ -319,3 +320,21 @@ def test_an_interrupted_reference_reports_over_its_span_and_is_replaced_when_com
     (d / "run.json").write_text(json.dumps({"status": "completed", "statistics": {"wall_time_s": 5.0}}))
     st.collect(ref, work, results, True)
     assert not st.partial_path(results, ref).exists() and st.result_paths(results, ref)[0].exists()
+
+
+def test_mesh_table_against_the_finest_rung_or_a_given_reference():
+    t = np.arange(0.0, 200.0, 1.0)
+    stats, probes = [], {}
+    for rung, cells, shift in (("coarse", 17127, 2.0), ("L5", 32015, 1.0), ("L7", 120000, 0.0)):
+        for scheme, extra in (("backward_euler", 0.0), ("bdf2@0.05", 0.5)):
+            r = st.Run(1, rung, 1.0, scheme)
+            stats.append({"set": 1, "rung": rung, "dt": 1.0, "scheme": scheme, "ranks": 1, "name": r.name,
+                          "status": "completed", "cells": cells})
+            probes[1, r.name] = {"time": t, "ldf_pct": np.full_like(t, 100 + shift + extra)}
+    rows = st.mesh_table(stats, probes, 1)
+    assert [r["rung"] for r in rows] == ["coarse", "L5", "L7"] and rows[-1]["rmse"] == 0.0
+    assert rows[0]["rmse"] == pytest.approx(2.0) and rows[0]["n"] == 151 and rows[0]["paper"] == 5.5
+    assert rows[0]["study_rmse"] == pytest.approx(2.0 / math.sqrt(151))
+    ref = {"time": np.arange(0.0, 200.0, 3.7), "ldf_pct": np.full(55, 100.0)}      # other output times
+    rows = st.mesh_table(stats, probes, 1, 1.0, "bdf2@0.05", ("L8_1_bdf2@0.05", ref))
+    assert [round(r["rmse"], 9) for r in rows] == [2.5, 1.5, 0.5] and rows[0]["against"] == "L8_1_bdf2@0.05"
