@@ -49,12 +49,18 @@ The report reads RESULTS only and writes ``OUT/space_time.md``, ``space_time.csv
 ``space_time_set<n>.png`` (error against wall time, the published configuration — refined mesh,
 Δt = 1 s, backward Euler — marked). Errors: each run's ldf_pct linearly interpolated (np.interp) onto
 the reference's output times t ≥ 5 s (the end of the stabilisation, where ldf_pct = 100 by
-definition) to the end; RMSE = sqrt(mean e²) and max |e| [%-points]. The study's mesh-convergence
-metric (Lavigne et al. §2.6): RMSE_study = (1/N)·sqrt(Σ e²) over the first 150 s of the experiment
-(t ∈ [5, 155] s here: the protocol is shifted by the 5 s stabilisation), N the number of time points,
-each rung at Δt = 1 s backward Euler (the study's time discretisation) against the finest rung at the
-same Δt and scheme; the paper's 5.5 %, 2.2 %, 0.5 % for its 25k, 44k (locally refined) and 125k meshes
-are shown next to the rungs taken as theirs (``coarse``, ``refined``, L7).
+definition) to the end; RMSE = sqrt(mean e²) and max |e| [%-points]. A reference that has not
+completed but was interrupted leaves its probes so far in ``RESULTS/set<n>/<name>.partial.csv``; the
+report then measures against it over its span and says so (and chooses no defaults). The
+reference's convergence: against its half-resolution run, and split — in space, the rungs 1–3
+levels coarser at its tolerance (observed order, Richardson projection); in time, a cheap rung at its
+tolerance and at 1/8 of it (the steps halved). The study's mesh-convergence metric (Lavigne et al.
+§2.6): RMSE_study = (1/N)·sqrt(Σ e²) over the first 150 s of the experiment (t ∈ [5, 155] s here: the
+protocol is shifted by the 5 s stabilisation), sampled every second as the study's outputs were (N =
+151), each rung at Δt = 1 s backward Euler (the study's time discretisation) against the finest rung
+at the same Δt and scheme, and each rung at the reference's probe-controlled steps against the
+reference; the paper's 5.5 %, 2.2 %, 0.5 % for its 25k, 44k (locally refined) and 125k meshes are
+shown next to the rungs taken as theirs (``coarse``, ``refined``, L7).
 """
 
 from __future__ import annotations
