@@ -117,6 +117,8 @@ COST_EXPONENT = 1.1            # s/step ∝ cells^this between rungs: 0.3 s/step
 SETUP_S, SETUP_RATE = 5.0, 5000.0   # set-up estimate: 5 s + 1 s per 5,000 cells
 RANK_SPEEDUP = 1.6             # 2 ranks against 1, when only 1-rank runs are measured
 FALLBACK_CELLS = {"coarse": 17127, "refined": 35481}
+RIM_EDGE_M = 0.25e-3           # m: the R<k> rungs' size_edge before the refinement's scaling (= size_probe / 2,
+                               # the rim ladder of benchmarks/results/mesh_ladder.md)
 STOP_SIGNAL = signal.SIGUSR1   # forwarded by mpirun; poroframe stops after the step, checkpointed
 
 
@@ -142,28 +144,33 @@ class Run:
 
 
 def rung_name(level: int | str) -> str:
-    """``3`` → ``L3``, ``-3`` → ``L-3``; ``coarse``/``refined`` as they are."""
+    """``3`` → ``L3``, ``-3`` → ``L-3``, ``R3`` (the rim-refined family) as it is;
+    ``coarse``/``refined`` as they are."""
     s = str(level)
     if s in PUBLISHED:
         return s
-    if s.startswith("L"):
+    family = "R" if s.startswith("R") else "L"
+    if s[:1] in "LR":
         s = s[1:]
     try:
-        return f"L{int(s)}"
+        return f"{family}{int(s)}"
     except ValueError:
         raise SystemExit(f"space_time: rung {level!r}: allowed: an integer refinement level "
-                         f"(-3..10) or one of {', '.join(PUBLISHED)}") from None
+                         f"(-3..10), optionally L<k> or R<k> (the probe's rim refined), or one of "
+                         f"{', '.join(PUBLISHED)}") from None
 
 
 def rung_level(rung: str) -> int | None:
-    return int(rung[1:]) if rung.startswith("L") else None
+    return int(rung[1:]) if rung[:1] in ("L", "R") else None
 
 
 def rung_overrides(rung: str) -> list[str]:
-    """The ``--set`` options of a rung."""
+    """The ``--set`` options of a rung: ``R<k>`` is ``L<k>`` with the probe's rim at half the probe's
+    element size (``size_edge``, scaled with the other sizes by the refinement)."""
     if rung in PUBLISHED:
         return [f'geometry.mesh_file="{ROOT / "data" / "meshes" / PUBLISHED[rung]}"']
-    return [f"geometry.refinement={rung_level(rung)}", 'geometry.algorithm="hxt"']
+    sets = [f"geometry.refinement={rung_level(rung)}", 'geometry.algorithm="hxt"']
+    return sets + ([f"geometry.size_edge={RIM_EDGE_M:g}"] if rung.startswith("R") else [])
 
 
 def scheme_parts(scheme: str) -> tuple[str, float | None]:
@@ -211,8 +218,8 @@ def half_resolution(run: Run) -> Run:
     base, tol = scheme_parts(run.scheme)
     lvl = rung_level(run.rung)
     if tol is None:
-        return Run(run.set, f"L{lvl - 3}", 2 * run.dt, run.scheme)
-    return Run(run.set, f"L{lvl - 3}", run.dt, f"{base}{ADAPTIVE}{tol * HALF_TOLERANCE:g}")
+        return Run(run.set, f"{run.rung[0]}{lvl - 3}", 2 * run.dt, run.scheme)
+    return Run(run.set, f"{run.rung[0]}{lvl - 3}", run.dt, f"{base}{ADAPTIVE}{tol * HALF_TOLERANCE:g}")
 
 
 def coarser(run: Run, levels: int) -> Run:
@@ -224,7 +231,7 @@ def coarser(run: Run, levels: int) -> Run:
     lvl = rung_level(run.rung)
     if tol is None or lvl is None:
         raise ValueError(f"coarser: {run.name}: needs a generated rung and a probe-controlled scheme")
-    return Run(run.set, f"L{lvl - levels}", run.dt, f"{base}{ADAPTIVE}{tol * 2.0 ** levels:g}")
+    return Run(run.set, f"{run.rung[0]}{lvl - levels}", run.dt, f"{base}{ADAPTIVE}{tol * 2.0 ** levels:g}")
 
 
 def observed_order(d_a: float, d_b: float, r_a: float, r_b: float) -> float:
@@ -284,6 +291,8 @@ def ladder_cells(path: Path = ROOT / "benchmarks" / "results" / "mesh_ladder.csv
             for row in csv.DictReader(f):
                 if row["mesh"] == "generated" and row["algorithm"] == "hxt":
                     cells[f"L{int(row['level'])}"] = int(row["cells"])
+                elif row["mesh"] == "generated, rim" and row["algorithm"] == "hxt":
+                    cells[f"R{int(row['level'])}"] = int(row["cells"])
                 elif row["mesh"].startswith("published"):
                     cells["coarse" if "coarse" in row["mesh"] else "refined"] = int(row["cells"])
     return cells
@@ -922,16 +931,16 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             continue
         r = probes[s, ref.name]
         space = {k: errors_against(r, probes[s, c.name])[0] for k in (3, 2, 1)
-                 if (s, (c := Run(s, f"L{lvl - k}", ref.dt, ref.scheme)).name) in probes}
+                 if (s, (c := Run(s, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme)).name) in probes}
         for k, d in sorted(space.items(), reverse=True):
-            lines.append(f"- Set{s}, space: L{lvl - k} at the reference's tolerance {tol:g} against it: RMSE {d:.3f}")
+            lines.append(f"- Set{s}, space: {ref.rung[0]}{lvl - k} at the reference's tolerance {tol:g} against it: RMSE {d:.3f}")
         change_space = math.nan
         if len(space) >= 2:
             (ka, da), (kb, db) = sorted(space.items(), reverse=True)[:2]
             p = observed_order(da, db, 2.0 ** (ka / 3), 2.0 ** (kb / 3))
             e = richardson_error(da, 2.0 ** (ka / 3), p)
             change_space = e * (1 - 2.0 ** -p) if np.isfinite(p) else math.nan
-            lines.append(f"  - observed order p = {p:.2f} (L{lvl - ka}, L{lvl - kb}); projection (Richardson, assumes the "
+            lines.append(f"  - observed order p = {p:.2f} ({ref.rung[0]}{lvl - ka}, {ref.rung[0]}{lvl - kb}); projection (Richardson, assumes the "
                          f"asymptotic range): the reference's space error {e:.3f}, the change on halving its sizes "
                          f"{change_space:.3f} %-points RMS")
         elif space:

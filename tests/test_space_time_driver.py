@@ -338,3 +338,16 @@ def test_mesh_table_against_the_finest_rung_or_a_given_reference():
     ref = {"time": np.arange(0.0, 200.0, 3.7), "ldf_pct": np.full(55, 100.0)}      # other output times
     rows = st.mesh_table(stats, probes, 1, 1.0, "bdf2@0.05", ("L8_1_bdf2@0.05", ref))
     assert [round(r["rmse"], 9) for r in rows] == [2.5, 1.5, 0.5] and rows[0]["against"] == "L8_1_bdf2@0.05"
+
+
+def test_rim_refined_rungs_keep_their_family():
+    assert st.rung_name("R5") == "R5" and st.rung_name("L5") == st.rung_name(5) == "L5"
+    assert st.rung_level("R5") == 5 and st.rung_level("refined") is None
+    o = st.rung_overrides("R5")
+    assert "geometry.refinement=5" in o and f"geometry.size_edge={st.RIM_EDGE_M:g}" in o
+    assert not any("size_edge" in x for x in st.rung_overrides("L5"))
+    assert st.half_resolution(st.Run(1, "R8", 1.0, "bdf2@0.05")).rung == "R5"
+    assert st.coarser(st.Run(1, "R8", 1.0, "bdf2@0.05"), 1).rung == "R7"
+    assert st.ladder_cells()["R5"] == 33740
+    with pytest.raises(SystemExit, match="R<k>"):
+        st.rung_name("X5")
