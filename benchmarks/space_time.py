@@ -750,8 +750,31 @@ def one_rank_name(s: Mapping) -> str:
     return Run(s["set"], s["rung"], s["dt"], s["scheme"]).name
 
 
+def time_corrected(probes: Mapping, set_: int, ref: Run) -> tuple[str, dict] | None:
+    """The reference corrected by the change that halving the steps (tolerance / 8) makes on the
+    finest generated rung run at both tolerances: ref + (that rung at TOL/8 − at TOL), on the
+    reference's times; (how it was made, its probes), or None without such a rung. It holds as far
+    as the time error does not depend on the mesh (``split_convergence_lines`` measures that)."""
+    base, tol = scheme_parts(ref.scheme)
+    if tol is None or (set_, ref.name) not in probes:
+        return None
+    fine = f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}"
+    rungs = sorted({k[1].split("_")[0] for k in probes if k[0] == set_ and k[1][:1] == "L"}, key=rung_level)
+    both = [g for g in rungs if (set_, Run(set_, g, ref.dt, fine).name) in probes
+            and (set_, Run(set_, g, ref.dt, ref.scheme).name) in probes and g != ref.rung]
+    if not both:
+        return None
+    g = both[-1]
+    r, f, c = probes[set_, ref.name], probes[set_, Run(set_, g, ref.dt, fine).name], probes[set_, Run(set_, g, ref.dt, ref.scheme).name]
+    t = np.asarray(r["time"])
+    corrected = np.asarray(r["ldf_pct"]) + np.interp(t, f["time"], f["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])
+    return f"{ref.name} + ({g} at {tol / HALF_TOLERANCE:g} − {g} at {tol:g})", {"time": t, "ldf_pct": corrected}
+
+
 def error_rows(stats: Sequence[dict], probes: Mapping, refs: Mapping[int, Run]) -> list[dict]:
-    """Every recorded run with its errors against its set's reference (NaN without one)."""
+    """Every recorded run with its errors against its set's reference (NaN without one), and its
+    RMSE against the time-corrected reference (``time_corrected``) where there is one."""
+    corrected = {s: time_corrected(probes, s, ref) for s, ref in refs.items()}
     rows = []
     for s in sorted(stats, key=lambda s: (s["set"], s.get("cells") or 0, -s["dt"], s["scheme"], s["ranks"])):
         ref = refs.get(s["set"])
@@ -762,7 +785,9 @@ def error_rows(stats: Sequence[dict], probes: Mapping, refs: Mapping[int, Run]) 
             rmse, emax, _ = errors_against(r, p)
             if "ldf" in r and "ldf" in p:
                 rmse5 = errors_against(renormalised(r), renormalised(p))[0]
-        rows.append(dict(s, rmse=rmse, max_err=emax, rmse_at5=rmse5,
+        tc = corrected.get(s["set"])
+        rmse_tc = errors_against(tc[1], probes[key])[0] if tc is not None and key in probes else math.nan
+        rows.append(dict(s, rmse=rmse, max_err=emax, rmse_at5=rmse5, rmse_time_corrected=rmse_tc,
                          is_reference=ref is not None and one_rank_name(s) == ref.name))
     return rows
 
@@ -807,8 +832,8 @@ def _f(v, fmt="{:.3f}") -> str:
 
 def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
     lines = [f"### Set{set_}", "", "| run | cells | Δt [s] | scheme | ranks | RMSE [%-pt] | max [%-pt] "
-             "| RMSE at 5 s [%-pt] | wall [s] | memory [MB] | steps | Newton | Krylov |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| RMSE at 5 s [%-pt] | RMSE, time-corrected reference [%-pt] | wall [s] | memory [MB] | steps | Newton | Krylov |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["set"] != set_:
             continue
@@ -816,10 +841,11 @@ def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
         tag = " (reference)" if r["is_reference"] else " (published)" if published else ""
         if r.get("status") != "completed":
             lines.append(f"| {r['name']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} "
-                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | |")
+                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | |")
             continue
         lines.append(f"| {r['rung']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} | {r['ranks']} | "
-                     f"{_f(r['rmse'])} | {_f(r['max_err'])} | {_f(r['rmse_at5'])} | {_f(r['wall_time_s'], '{:.0f}')} | "
+                     f"{_f(r['rmse'])} | {_f(r['max_err'])} | {_f(r['rmse_at5'])} | {_f(r.get('rmse_time_corrected'))} | "
+                     f"{_f(r['wall_time_s'], '{:.0f}')} | "
                      f"{_f(r.get('peak_memory_mb'), '{:.0f}')} | {r.get('steps')} | {r.get('newton_iterations')} | "
                      f"{r.get('linear_iterations')} |")
     return lines + [""]
@@ -844,7 +870,9 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
            "ldf_pct as each run reports it, i.e. relative to its first output at or after 5 s (8 s for "
            "Δt = 4 s, 6 s for Δt = 2 s). 'RMSE at 5 s': the same with every run's LDF integral "
            "renormalised by its value at 5 s linearly interpolated in time (the shift of the normalisation "
-           "removed). "
+           "removed). 'Time-corrected reference': the reference plus the change that halving the steps makes "
+           "on the finest rung run at both tolerances (see 'Reference convergence' for how much that change "
+           "depends on the mesh). "
            "Reference: " + ", ".join(f"Set{s}: {r.name}" + (f" (**partial: not completed, up to t = {partial[s]:.0f} s; "
                                                              "every error of this set is over t ≤ that only**)"
                                                              if s in partial else "")
@@ -1051,7 +1079,7 @@ def cmd_report(expected: Sequence[Run], refs_all: Mapping[int, Run], args) -> di
                                                  + split_convergence_lines(probes, refs_all), _shown(results)))
     keys = ["set", "rung", "cells", "dofs", "dt", "scheme", "ranks", "status", "is_reference", "rmse", "max_err",
             "rmse_at5",
-            "wall_time_s", "peak_memory_mb", "steps", "newton_iterations", "linear_iterations", "segments", "host"]
+            "rmse_time_corrected", "wall_time_s", "peak_memory_mb", "steps", "newton_iterations", "linear_iterations", "segments", "host"]
     with open(out / "space_time.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         w.writeheader()

@@ -351,3 +351,20 @@ def test_rim_refined_rungs_keep_their_family():
     assert st.ladder_cells()["R5"] == 33740
     with pytest.raises(SystemExit, match="R<k>"):
         st.rung_name("X5")
+
+
+def test_time_corrected_reference_adds_the_change_of_halved_steps_on_a_coarser_rung():
+    ref = st.Run(1, "L8", 1.0, "bdf2@0.05")
+    t = np.arange(0.0, 100.0, 1.0)
+    probes = {(1, ref.name): {"time": t, "ldf_pct": 100 + 0 * t}}
+    assert st.time_corrected(probes, 1, ref) is None
+    probes[1, "L3_1_bdf2@0.05"] = {"time": t, "ldf_pct": 100 + 0.1 * t}
+    probes[1, "L3_1_bdf2@0.00625"] = {"time": t, "ldf_pct": 100 + 0.1 * t - 0.2}
+    probes[1, "L5_1_bdf2@0.05"] = {"time": t, "ldf_pct": 101 + 0 * t}
+    probes[1, "L5_1_bdf2@0.00625"] = {"time": t, "ldf_pct": 100.7 + 0 * t}      # the finest pair: −0.3
+    how, p = st.time_corrected(probes, 1, ref)
+    assert "L5 at 0.00625" in how and np.allclose(p["ldf_pct"], 99.7)
+    stats = [{"set": 1, "rung": "L5", "dt": 1.0, "scheme": "bdf2@0.05", "ranks": 1, "name": "L5_1_bdf2@0.05",
+              "status": "completed"}]
+    row = st.error_rows(stats, probes, {1: ref})[0]
+    assert row["rmse"] == pytest.approx(1.0) and row["rmse_time_corrected"] == pytest.approx(1.3)
