@@ -750,24 +750,41 @@ def one_rank_name(s: Mapping) -> str:
     return Run(s["set"], s["rung"], s["dt"], s["scheme"]).name
 
 
+def halved_step_rungs(probes: Mapping, set_: int, ref: Run) -> list[str]:
+    """The generated rungs other than the reference's, coarsest first, run both at the reference's
+    probe tolerance and at 1/8 of it (the steps halved)."""
+    base, tol = scheme_parts(ref.scheme)
+    fine = f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}"
+    rungs = sorted({k[1].split("_")[0] for k in probes if k[0] == set_ and k[1][:1] == "L"}, key=rung_level)
+    return [g for g in rungs if g != ref.rung and (set_, Run(set_, g, ref.dt, fine).name) in probes
+            and (set_, Run(set_, g, ref.dt, ref.scheme).name) in probes]
+
+
+def step_change(probes: Mapping, set_: int, ref: Run, rung: str, times=None) -> dict[str, np.ndarray]:
+    """ldf_pct of ``rung`` at 1/8 of the reference's tolerance minus at its tolerance, both linearly
+    interpolated onto ``times`` (default: the first's output times)."""
+    base, tol = scheme_parts(ref.scheme)
+    f = probes[set_, Run(set_, rung, ref.dt, f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}").name]
+    c = probes[set_, Run(set_, rung, ref.dt, ref.scheme).name]
+    t = np.asarray(f["time"] if times is None else times)
+    return {"time": t, "ldf_pct": np.interp(t, f["time"], f["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])}
+
+
 def time_corrected(probes: Mapping, set_: int, ref: Run) -> tuple[str, dict] | None:
     """The reference corrected by the change that halving the steps (tolerance / 8) makes on the
     finest generated rung run at both tolerances: ref + (that rung at TOL/8 − at TOL), on the
     reference's times; (how it was made, its probes), or None without such a rung. It holds as far
     as the time error does not depend on the mesh (``split_convergence_lines`` measures that)."""
-    base, tol = scheme_parts(ref.scheme)
+    tol = scheme_parts(ref.scheme)[1]
     if tol is None or (set_, ref.name) not in probes:
         return None
-    fine = f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}"
-    rungs = sorted({k[1].split("_")[0] for k in probes if k[0] == set_ and k[1][:1] == "L"}, key=rung_level)
-    both = [g for g in rungs if (set_, Run(set_, g, ref.dt, fine).name) in probes
-            and (set_, Run(set_, g, ref.dt, ref.scheme).name) in probes and g != ref.rung]
+    both = halved_step_rungs(probes, set_, ref)
     if not both:
         return None
     g = both[-1]
-    r, f, c = probes[set_, ref.name], probes[set_, Run(set_, g, ref.dt, fine).name], probes[set_, Run(set_, g, ref.dt, ref.scheme).name]
+    r = probes[set_, ref.name]
     t = np.asarray(r["time"])
-    corrected = np.asarray(r["ldf_pct"]) + np.interp(t, f["time"], f["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])
+    corrected = np.asarray(r["ldf_pct"]) + step_change(probes, set_, ref, g, t)["ldf_pct"]
     return f"{ref.name} + ({g} at {tol / HALF_TOLERANCE:g} − {g} at {tol:g})", {"time": t, "ldf_pct": corrected}
 
 
@@ -975,9 +992,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             lines.append("  - the observed order needs a second coarser rung at the same tolerance")
         fine = f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}"
         pairs = [(g, errors_against(probes[s, Run(s, g, ref.dt, fine).name], probes[s, Run(s, g, ref.dt, ref.scheme).name])[0])
-                 for g in sorted({k[1].split("_")[0] for k in probes if k[0] == s and k[1].startswith("L")},
-                                 key=rung_level)
-                 if (s, Run(s, g, ref.dt, fine).name) in probes and (s, Run(s, g, ref.dt, ref.scheme).name) in probes]
+                 for g in halved_step_rungs(probes, s, ref)]
         change_time = pairs[-1][1] if pairs else math.nan          # on the finest such rung
         for g, d in pairs:
             lines.append(f"- Set{s}, time: {g} at tolerance {tol:g} against {g} at {tol / HALF_TOLERANCE:g} (the steps "
@@ -986,13 +1001,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             lines.append(f"- Set{s}, time: needs a rung run at tolerances {tol:g} and {tol / HALF_TOLERANCE:g}")
         if len(pairs) >= 2:          # does the time error depend on the mesh? (the change's change)
             (ga, _), (gb, _) = pairs[-2], pairs[-1]
-            fine_a, coarse_a, fine_b, coarse_b = (probes[s, Run(s, g, ref.dt, sc).name]
-                                                  for g in (ga, gb) for sc in (fine, ref.scheme))
-            delta_a = {"time": fine_a["time"], "ldf_pct": fine_a["ldf_pct"]
-                       - np.interp(fine_a["time"], coarse_a["time"], coarse_a["ldf_pct"])}
-            delta_b = {"time": fine_b["time"], "ldf_pct": fine_b["ldf_pct"]
-                       - np.interp(fine_b["time"], coarse_b["time"], coarse_b["ldf_pct"])}
-            dd = errors_against(delta_b, delta_a)[0]
+            dd = errors_against(step_change(probes, s, ref, gb), step_change(probes, s, ref, ga))[0]
             lines.append(f"  - the change on halving the steps, {ga} against {gb}: RMSE {dd:.3f} (how much the time "
                          "error depends on the mesh)")
         if np.isfinite(change_space) and np.isfinite(change_time):
