@@ -119,6 +119,7 @@ RANK_SPEEDUP = 1.6             # 2 ranks against 1, when only 1-rank runs are me
 FALLBACK_CELLS = {"coarse": 17127, "refined": 35481}
 RIM_EDGE_M = 0.25e-3           # m: the R<k> rungs' size_edge before the refinement's scaling (= size_probe / 2,
                                # the rim ladder of benchmarks/results/mesh_ladder.md)
+RESUMABLE_TABLES = ("solver", "checkpoint")   # the tables `poroframe run --resume --set` accepts
 STOP_SIGNAL = signal.SIGUSR1   # forwarded by mpirun; poroframe stops after the step, checkpointed
 
 
@@ -593,8 +594,11 @@ def _detach() -> None:
 
 
 def command(run: Run, scenario: Path, d: Path, resume: bool, checkpoint_steps: int, extra: Sequence[str]) -> list[str]:
-    if resume:
+    if resume:     # a resumed run keeps its scenario; only its solver and checkpoint keys may change
         cmd = [sys.executable, "-m", "poroframe.cli", "run", "--resume", str(d), "--quiet"]
+        for s in extra:
+            if s.split("=", 1)[0].split(".", 1)[0] in RESUMABLE_TABLES:
+                cmd += ["--set", s]
     else:
         cmd = [sys.executable, "-m", "poroframe.cli", "run", str(scenario), "--quiet", "--overwrite",
                "--out", str(d)]

@@ -368,3 +368,14 @@ def test_time_corrected_reference_adds_the_change_of_halved_steps_on_a_coarser_r
               "status": "completed"}]
     row = st.error_rows(stats, probes, {1: ref})[0]
     assert row["rmse"] == pytest.approx(1.0) and row["rmse_time_corrected"] == pytest.approx(1.3)
+
+
+def test_a_resumed_run_gets_only_the_solver_and_checkpoint_overrides(tmp_path):
+    run = st.Run(1, "L8", 1.0, "bdf2@0.05", 2)
+    extra = ["solver.rtol=1e-7", "time.dt_max=5", "solver.petsc.fieldsplit_p_pc_hypre_boomeramg_max_iter=3",
+             "checkpoint.keep=2"]
+    new = st.command(run, tmp_path / "s.toml", tmp_path / "d", False, 10, extra)
+    resumed = st.command(run, tmp_path / "s.toml", tmp_path / "d", True, 10, extra)
+    assert new[:3] == ["mpirun", "-n", "2"] and "time.dt_max=5" in new
+    sets = [resumed[i + 1] for i, a in enumerate(resumed) if a == "--set"]
+    assert "--resume" in resumed and sets == [extra[0], extra[2], extra[3]]
