@@ -154,6 +154,8 @@ ROW_NOTES = {
     "fast": "commit c5d0a74 and later: safeguard, rejections by the estimate's factor, restart at load onsets",
     "fast-0.2": "as fast, probe tolerance 0.2",
     "fast-sor": "commit 31cff34: as fast-0.2, with the fieldsplit preset's SOR smoother on the u block, the Jacobian lagged once per solve (JACOBIAN_LAG 2), no lifting once the iterate meets the Dirichlet values, and the AMG rebuilt when dt changed by 5x (refactor_dt_ratio)",
+    "fast-sor-now": "fast-sor's options rerun on the code of 2026-12-15 (commit 1986439), beside fast-sor-p3",
+    "fast-sor-p3": "as fast-sor-now, with three BoomerAMG V-cycles on the p block (fieldsplit_p_pc_hypre_boomeramg_max_iter=3), the cure of the L8 reference's Krylov growth (benchmarks/results/space_time_findings.md)",
 }
 
 REFERENCE_NOTE = ("\nldf_pct against the time-converged reference on the same mesh "

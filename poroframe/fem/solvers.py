@@ -16,8 +16,8 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                and many ranks. FGMRES on the block system with a multiplicative (block
                lower-triangular) fieldsplit preconditioner: one smoothed-aggregation AMG V-cycle
                (GAMG, block size = space dimension, rigid-body near-nullspace, one local symmetric
-               SOR sweep as smoother) on the displacement block ``u`` (the vector fields), one
-               BoomerAMG V-cycle (HMIS, ext+i) on the pressure block ``p`` (the scalar fields
+               SOR sweep as smoother) on the displacement block ``u`` (the vector fields), three
+               BoomerAMG V-cycles (HMIS, ext+i) on the pressure block ``p`` (the scalar fields
                together). The linear system is built for it (see :mod:`poroframe.fem.linear`):
                the phases' row combinations (the p_l row becomes the interstitial-fluid
                balance, whose block is not indefinite), the preconditioning matrix P = J + the
@@ -125,6 +125,11 @@ def _fieldsplit(solver: Mapping[str, Any]) -> dict:
         "fieldsplit_p_pc_hypre_boomeramg_interp_type": "ext+i",
         "fieldsplit_p_pc_hypre_boomeramg_strong_threshold": 0.25,
         "fieldsplit_p_pc_hypre_boomeramg_P_max": 4, "fieldsplit_p_pc_hypre_boomeramg_agg_nl": 0,
+        # three V-cycles on the pressures: on the 237k-cell L8 mesh one V-cycle let the Krylov
+        # count grow to 90-160 per step at dt = 10 s (3.4x the time per step); the p block is
+        # small, so on the 35k-cell refined mesh three cost nothing (631 s against 643 s over
+        # the full protocol; benchmarks/results/space_time_findings.md)
+        "fieldsplit_p_pc_hypre_boomeramg_max_iter": 3,
     }
 
 
