@@ -25,11 +25,12 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
+
+from benchmarks.space_time import resume_command
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,11 +81,7 @@ def run_variant(source: Path, v: Variant, work: Path, steps: int, ranks: int, gr
         shutil.rmtree(d)
     shutil.copytree(source, d, ignore=shutil.ignore_patterns("*.driver.log"))
     before = len(step_rows(d / "steps.csv"))
-    cmd = [sys.executable, "-m", "poroframe.cli", "run", "--resume", str(d), "--quiet"]
-    for o in v.overrides():
-        cmd += ["--set", o]
-    if ranks > 1:
-        cmd = ["mpirun", "-n", str(ranks), *cmd]
+    cmd = resume_command(d, ranks, v.overrides())
     with open(d / "variant.log", "w") as log:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                                 env=dict(os.environ, OMP_NUM_THREADS="1"))

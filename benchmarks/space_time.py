@@ -593,18 +593,27 @@ def _detach() -> None:
         pass
 
 
-def command(run: Run, scenario: Path, d: Path, resume: bool, checkpoint_steps: int, extra: Sequence[str]) -> list[str]:
-    if resume:     # a resumed run keeps its scenario; only its solver and checkpoint keys may change
-        cmd = [sys.executable, "-m", "poroframe.cli", "run", "--resume", str(d), "--quiet"]
-        for s in extra:
-            if s.split("=", 1)[0].split(".", 1)[0] in RESUMABLE_TABLES:
-                cmd += ["--set", s]
-    else:
-        cmd = [sys.executable, "-m", "poroframe.cli", "run", str(scenario), "--quiet", "--overwrite",
-               "--out", str(d)]
-        for s in (*run_overrides(run, checkpoint_steps), *extra):
+def resume_command(d: Path, ranks: int, extra: Sequence[str]) -> list[str]:
+    """``poroframe run --resume d`` on ``ranks`` ranks with the ``extra`` overrides it accepts (a
+    resumed run keeps its scenario; only its solver and checkpoint keys may change)."""
+    cmd = [sys.executable, "-m", "poroframe.cli", "run", "--resume", str(d), "--quiet"]
+    for s in extra:
+        if s.split("=", 1)[0].split(".", 1)[0] in RESUMABLE_TABLES:
             cmd += ["--set", s]
-    return ["mpirun", "-n", str(run.ranks), *cmd] if run.ranks > 1 else cmd
+    return _on_ranks(cmd, ranks)
+
+
+def command(run: Run, scenario: Path, d: Path, resume: bool, checkpoint_steps: int, extra: Sequence[str]) -> list[str]:
+    if resume:
+        return resume_command(d, run.ranks, extra)
+    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(scenario), "--quiet", "--overwrite", "--out", str(d)]
+    for s in (*run_overrides(run, checkpoint_steps), *extra):
+        cmd += ["--set", s]
+    return _on_ranks(cmd, run.ranks)
+
+
+def _on_ranks(cmd: list[str], ranks: int) -> list[str]:
+    return ["mpirun", "-n", str(ranks), *cmd] if ranks > 1 else cmd
 
 
 def execute(run: Run, args, deadline: float, stopper: Stopper) -> int:
