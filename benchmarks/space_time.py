@@ -5,13 +5,17 @@ parameter sets over the full protocol, against a converged reference; resumable 
     bin/fenicsx python3 -m benchmarks.space_time run    [SELECTION] [--budget-minutes M] [--partial]
     bin/fenicsx python3 -m benchmarks.space_time report [--results DIR] [--out DIR]
 
-SELECTION: ``--sets 1 2 3 --levels 0 1 ... coarse refined --dt 4 2 1 0.5 0.25 --schemes
-backward_euler bdf2 --ranks 1 2`` (default: all of each, 1 rank), ``--only-reference``,
-``--max-hours H`` (leave out the runs estimated above H hours, the references excepted).
+SELECTION: ``--sets 1 2 3 --levels 0 1 ... shipped coarse refined --dt 4 2 1 --schemes
+backward_euler bdf2 bdf2@0.05 --ranks 1 2``: filters of the default ladder (``LADDER`` and the
+reference's checks, ``ladder``; each filter left out: any), or with ``--grid`` the cross product of
+the dimensions given (default: all levels, Δt 4…0.25 s, both fixed-step schemes, 1 rank);
+``--only-reference``, ``--without-reference``, ``--max-hours H`` (leave out the runs estimated above
+H hours, the references excepted).
 
 The plan. A run is one set (``scenarios/phalanx_set{n}.toml``) on one mesh rung — ``L<k>``: the
 generated mesh with ``geometry.refinement = k`` and ``algorithm = "hxt"`` (sizes / 2^(k/3), about 2^k
-× 1,605 cells; benchmarks/results/mesh_ladder.md), ``coarse``/``refined``: the published meshes of
+× 1,605 cells; benchmarks/results/mesh_ladder.md), ``shipped``: the scenario's own generated mesh
+(1,733 cells, what the shipped scenarios run), ``coarse``/``refined``: the published meshes of
 data/meshes — with a fixed Δt and a scheme (``time.scheme``), or with probe-controlled steps
 (scheme ``bdf2@TOL``: BDF2 whose step is chosen by the ldf_pct probe's error estimate at tolerance TOL
 %-points, the step control of issue 17), on R ranks. The reference of each set is level 8 (236,803
@@ -87,6 +91,8 @@ WORK = Path("/tmp/poroframe-space-time")
 SETS = (1, 2, 3)
 LEVELS = tuple(range(9))
 PUBLISHED = {"coarse": "phalanx_coarse.msh", "refined": "phalanx_refined.msh"}
+SHIPPED = "shipped"            # the scenario's own mesh (generated, delaunay, its sizes): the shipped default
+NAMED_RUNGS = (SHIPPED, *PUBLISHED)
 DTS = (4.0, 2.0, 1.0, 0.5, 0.25)
 SCHEMES = ("backward_euler", "bdf2")
 # an adaptive scheme "bdf2@TOL": BDF2 whose steps are controlled by the ldf_pct probe's error estimate at
@@ -99,6 +105,7 @@ HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every �
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
 # (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
 REF_LEVEL, REF_DT, REF_SCHEME = 8, 1.0, "bdf2@0.05"
+REF_RANKS = 2                  # the default ladder's reference (and its checks) on 2 ranks
 PUBLISHED_RUN = ("refined", 1.0, "backward_euler")      # the study's configuration
 STUDY_RUNGS = {"coarse": 5.5, "refined": 2.2, "L7": 0.5}  # the paper's RMSE [%] of its 25k, 44k, 125k
 T_STABILISATION = 5.0          # s: ldf_pct is relative to its value here
@@ -116,7 +123,7 @@ COST_EXPONENT = 1.1            # s/step ∝ cells^this between rungs: 0.3 s/step
                                # on the refined mesh (35,481 cells; the same note) give 1.13
 SETUP_S, SETUP_RATE = 5.0, 5000.0   # set-up estimate: 5 s + 1 s per 5,000 cells
 RANK_SPEEDUP = 1.6             # 2 ranks against 1, when only 1-rank runs are measured
-FALLBACK_CELLS = {"coarse": 17127, "refined": 35481}
+FALLBACK_CELLS = {"coarse": 17127, "refined": 35481, SHIPPED: DEFAULT_CELLS}
 RIM_EDGE_M = 0.25e-3           # m: the R<k> rungs' size_edge before the refinement's scaling (= size_probe / 2,
                                # the rim ladder of benchmarks/results/mesh_ladder.md)
 RESUMABLE_TABLES = ("solver", "checkpoint")   # the tables `poroframe run --resume --set` accepts
@@ -148,7 +155,7 @@ def rung_name(level: int | str) -> str:
     """``3`` → ``L3``, ``-3`` → ``L-3``, ``R3`` (the rim-refined family) as it is;
     ``coarse``/``refined`` as they are."""
     s = str(level)
-    if s in PUBLISHED:
+    if s in NAMED_RUNGS:
         return s
     family = "R" if s.startswith("R") else "L"
     if s[:1] in "LR":
@@ -158,7 +165,7 @@ def rung_name(level: int | str) -> str:
     except ValueError:
         raise SystemExit(f"space_time: rung {level!r}: allowed: an integer refinement level "
                          f"(-3..10), optionally L<k> or R<k> (the probe's rim refined), or one of "
-                         f"{', '.join(PUBLISHED)}") from None
+                         f"{', '.join(NAMED_RUNGS)}") from None
 
 
 def rung_level(rung: str) -> int | None:
@@ -168,6 +175,8 @@ def rung_level(rung: str) -> int | None:
 def rung_overrides(rung: str) -> list[str]:
     """The ``--set`` options of a rung: ``R<k>`` is ``L<k>`` with the probe's rim at half the probe's
     element size (``size_edge``, scaled with the other sizes by the refinement)."""
+    if rung == SHIPPED:
+        return []
     if rung in PUBLISHED:
         return [f'geometry.mesh_file="{ROOT / "data" / "meshes" / PUBLISHED[rung]}"']
     sets = [f"geometry.refinement={rung_level(rung)}", 'geometry.algorithm="hxt"']
@@ -271,6 +280,62 @@ def plan(sets: Iterable[int] = SETS, rungs: Iterable[int | str] = (*LEVELS, *PUB
         for s in sets for g in rungs for d in dts for sc in schemes for r in ranks]
     refs = [reference_of(s, ref_level, ref_dt, max(ranks), ref_scheme) for s in sets]
     return list(dict.fromkeys(runs + refs))
+
+
+@dataclass(frozen=True)
+class Family:
+    """One block of the default ladder: every rung × Δt × scheme × rank count of it, for each set."""
+
+    rungs: tuple[str, ...]
+    dts: tuple[float, ...]
+    schemes: tuple[str, ...]
+    ranks: tuple[int, ...]
+    why: str
+
+    def runs(self, set_: int) -> list[Run]:
+        return [Run(set_, g, d, sc, r) for g in self.rungs for d in self.dts for sc in self.schemes for r in self.ranks]
+
+
+TOLERANCES = (0.4, 0.2, 0.1, 0.05)    # %-points: the probe-controlled family, steps × 2^(1/3) per halving
+_GENERATED = tuple(f"L{k}" for k in range(7))
+# The default ladder. The full cross product (``--grid``: 11 rungs × 5 Δt × 2 schemes per set) is
+# mostly fixed small steps on big meshes (L8 at Δt = 0.25 s: 3,420 steps of about 40 s). The ladder
+# keeps probe control on every rung to L5 (and L6 at the reference's tolerance), fixed steps on the
+# meshes where they are cheap, the study's own configurations, and the reference's checks
+# (``ladder``): 74 runs, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15).
+LADDER = (
+    Family((SHIPPED, *_GENERATED[:6], "coarse", "refined"), (1.0,), tuple(f"bdf2@{t:g}" for t in TOLERANCES),
+           (2,), "probe-controlled BDF2 (issue 17's step control): the front's main family"),
+    Family(("L6",), (1.0,), ("bdf2@0.05",), (2,), "one rung below the reference at its tolerance"),
+    Family((SHIPPED, *_GENERATED[:3]), (4.0, 2.0, 1.0), SCHEMES, (2,),
+           "fixed steps: the shipped scheme (backward Euler) and BDF2, on the meshes where they are cheap"),
+    Family(("coarse", PUBLISHED_RUN[0]), (PUBLISHED_RUN[1],), (PUBLISHED_RUN[2],), (2,),
+           "the study's configurations: its meshes at Δt = 1 s, backward Euler"),
+    Family((SHIPPED, *_GENERATED[:4]), (1.0,), ("bdf2@0.05",), (1,), "1 rank against 2"),
+    Family((SHIPPED,), (1.0,), ("backward_euler",), (1,), "the shipped configuration as `poroframe run` runs it"),
+)
+TIME_CHECK_RUNGS = ("L3", "L5")       # run at the reference's tolerance and at 1/HALF_TOLERANCE of it
+
+
+def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequence[Family] = LADDER) -> list[Run]:
+    """The default plan: the families of ``LADDER`` for each set, the reference's checks — the runs
+    1–3 levels coarser in space and time (``coarser``; 3 levels: its half resolution) and the
+    time check (``TIME_CHECK_RUNGS`` at its tolerance and at 1/HALF_TOLERANCE of it) — and the
+    reference itself (``ref``: the reference of set 1, whose set is replaced; default
+    ``reference_of(1, ranks=2)``), each once, in a stable order."""
+    ref = ref or reference_of(1, ranks=2)
+    base, tol = scheme_parts(ref.scheme)
+    runs: list[Run] = []
+    for s in sets:
+        r = Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks)
+        for fam in families:
+            runs += fam.runs(s)
+        if tol is not None and rung_level(ref.rung) is not None:
+            runs += [Run(s, c.rung, c.dt, c.scheme, ref.ranks) for c in (coarser(r, k) for k in (1, 2, 3))]
+            runs += [Run(s, g, ref.dt, f"{base}{ADAPTIVE}{t:g}", ref.ranks)
+                     for g in TIME_CHECK_RUNGS for t in (tol, tol / HALF_TOLERANCE)]
+        runs.append(r)
+    return list(dict.fromkeys(runs))
 
 
 def select(runs: Sequence[Run], sets=None, rungs=None, dts=None, schemes=None, ranks=None) -> list[Run]:
@@ -1118,12 +1183,15 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python3 -m benchmarks.space_time", description=__doc__.splitlines()[0])
     p.add_argument("command", choices=("plan", "run", "report"))
     p.add_argument("--sets", type=int, nargs="+", default=list(SETS), choices=SETS)
-    p.add_argument("--levels", nargs="+", default=[*map(str, LEVELS), *PUBLISHED],
-                   help="rungs: refinement levels (hxt) and/or coarse, refined")
-    p.add_argument("--dt", type=float, nargs="+", default=list(DTS))
-    p.add_argument("--schemes", nargs="+", default=list(SCHEMES), type=_scheme,
+    p.add_argument("--grid", action="store_true", help="the cross product of --levels, --dt, --schemes "
+                   "and --ranks (default: each one's full list, 1 rank) instead of the default ladder "
+                   "(LADDER and the reference's checks) filtered by them")
+    p.add_argument("--levels", nargs="+", default=None,
+                   help=f"rungs: refinement levels (hxt), R<k> (rim refined) and/or {', '.join(NAMED_RUNGS)}")
+    p.add_argument("--dt", type=float, nargs="+", default=None)
+    p.add_argument("--schemes", nargs="+", default=None, type=_scheme,
                    help=f"{', '.join(SCHEMES)}, or SCHEME{ADAPTIVE}TOL: probe-controlled steps at TOL %%-points")
-    p.add_argument("--ranks", type=int, nargs="+", default=[1])
+    p.add_argument("--ranks", type=int, nargs="+", default=None)
     p.add_argument("--ref-level", default=str(REF_LEVEL), help="the reference's rung (default L8)")
     p.add_argument("--ref-dt", type=float, default=REF_DT, help="the reference's Δt (its first Δt if adaptive)")
     p.add_argument("--ref-scheme", type=_scheme, default=REF_SCHEME)
@@ -1147,6 +1215,25 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def selection(args) -> tuple[list[Run], int]:
+    """The selected runs and the references' rank count: with ``--grid`` the cross product of the
+    dimensions given (the reference on the most ranks given); else the default ladder with the
+    given dimensions as filters (the reference on REF_RANKS unless --ranks says otherwise)."""
+    if args.grid:
+        ranks = args.ranks or [1]
+        return plan(args.sets, args.levels or [*map(str, LEVELS), *PUBLISHED], args.dt or DTS,
+                    args.schemes or SCHEMES, ranks, args.ref_level, args.ref_dt, args.only_reference,
+                    args.ref_scheme), max(ranks)
+    ref_ranks = max(args.ranks) if args.ranks else REF_RANKS
+    ref = reference_of(1, args.ref_level, args.ref_dt, ref_ranks, args.ref_scheme)
+    if args.only_reference:
+        return [Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks) for s in args.sets], ref_ranks
+    runs = ladder(args.sets, ref)
+    refs = {Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks) for s in args.sets}
+    chosen = set(select(runs, rungs=args.levels, dts=args.dt, schemes=args.schemes, ranks=args.ranks))
+    return [r for r in runs if r in chosen or r in refs], ref_ranks      # the references whatever the filters
+
+
 def _scheme(value: str) -> str:
     try:
         scheme_parts(value)
@@ -1157,9 +1244,8 @@ def _scheme(value: str) -> str:
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    runs = plan(args.sets, args.levels, args.dt, args.schemes, args.ranks, args.ref_level, args.ref_dt,
-                args.only_reference, args.ref_scheme)
-    refs = {reference_of(s, args.ref_level, args.ref_dt, max(args.ranks), args.ref_scheme) for s in args.sets}
+    runs, ref_ranks = selection(args)
+    refs = {reference_of(s, args.ref_level, args.ref_dt, ref_ranks, args.ref_scheme) for s in args.sets}
     if args.without_reference:
         if args.only_reference:
             raise SystemExit("space_time: --only-reference and --without-reference exclude each other")

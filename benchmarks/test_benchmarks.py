@@ -98,7 +98,7 @@ def test_solver_against_chord():
     assert abs(rows[0]["steps"] - rows[1]["steps"]) <= 0.1 * rows[0]["steps"]
 
 
-SPACE_TIME_TOY = ["--sets", "1", "--levels", "-3", "0", "--dt", "1", "0.5", "--ref-level", "0", "--ref-dt", "0.5", "--ref-scheme", "bdf2",
+SPACE_TIME_TOY = ["--grid", "--sets", "1", "--levels", "-3", "0", "--dt", "1", "0.5", "--ref-level", "0", "--ref-dt", "0.5", "--ref-scheme", "bdf2",
                   "--set", "time.end=6", "--checkpoint-steps", "2"]
 
 
@@ -129,7 +129,7 @@ def test_space_time_toy_interrupted_and_resumed(tmp_path):
     assert st.main(["run", *SPACE_TIME_TOY, *dirs]) == 0
     rec = json.loads(st.result_paths(tmp_path / "results", interrupted)[1].read_text())
     assert rec["status"] == "completed" and rec["segments"] == 2
-    assert st.main(["run", "--sets", "1", "--levels", "0", "--dt", "1", "--schemes", "backward_euler",
+    assert st.main(["run", "--grid", "--sets", "1", "--levels", "0", "--dt", "1", "--schemes", "backward_euler",
                     "--ref-level", "0", "--ref-dt", "1", "--ref-scheme", "bdf2", "--set", "time.end=6", "--work", str(tmp_path / "w2"),
                     "--results", str(tmp_path / "r2")]) == 0
     resumed = st.read_probes(st.result_paths(tmp_path / "results", interrupted)[0])

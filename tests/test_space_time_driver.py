@@ -379,3 +379,49 @@ def test_a_resumed_run_gets_only_the_solver_and_checkpoint_overrides(tmp_path):
     assert new[:3] == ["mpirun", "-n", "2"] and "time.dt_max=5" in new
     sets = [resumed[i + 1] for i, a in enumerate(resumed) if a == "--set"]
     assert "--resume" in resumed and sets == [extra[0], extra[2], extra[3]]
+
+
+def test_the_default_ladder_holds_its_families_the_checks_and_the_reference_once():
+    runs = st.ladder(sets=[1, 2])
+    assert len(set(runs)) == len(runs)
+    ref = st.Run(2, "L8", 1.0, "bdf2@0.05", 2)
+    assert runs[-1] == ref and st.Run(1, "L8", 1.0, "bdf2@0.05", 2) in runs
+    for check in (st.Run(2, "L7", 1.0, "bdf2@0.1", 2), st.Run(2, "L6", 1.0, "bdf2@0.2", 2),
+                  st.Run(2, "L5", 1.0, "bdf2@0.4", 2),                        # coarser(ref, 1..3)
+                  st.Run(2, "L3", 1.0, "bdf2@0.05", 2), st.Run(2, "L3", 1.0, "bdf2@0.00625", 2),
+                  st.Run(2, "L5", 1.0, "bdf2@0.00625", 2)):                  # the time check
+        assert check in runs
+    assert st.Run(1, "refined", 1.0, "backward_euler", 2) in runs               # the published configuration
+    assert st.Run(1, "shipped", 1.0, "backward_euler", 1) in runs               # the shipped one
+    assert st.Run(1, "L8", 0.25, "bdf2", 1) not in runs and st.Run(1, "L4", 1.0, "bdf2", 2) not in runs
+    per_set = [r for r in runs if r.set == 1]
+    assert len(per_set) == len(runs) // 2
+    # a reference without probe control has no coarser checks, only itself
+    plain = st.ladder(sets=[1], ref=st.Run(1, "L6", 0.5, "bdf2", 2), families=())
+    assert plain == [st.Run(1, "L6", 0.5, "bdf2", 2)]
+
+
+def test_the_shipped_rung_is_the_scenario_as_it_is():
+    assert st.rung_name("shipped") == "shipped" and st.rung_level("shipped") is None
+    assert st.rung_overrides("shipped") == []
+    assert st.ladder_cells()["shipped"] == st.DEFAULT_CELLS
+
+
+def test_selection_filters_the_ladder_or_builds_the_grid():
+    def sel(*argv):
+        return st.selection(st.parser().parse_args(["plan", *argv]))
+
+    runs, ranks = sel("--sets", "2", "--levels", "3", "5", "--dt", "1", "--schemes", "bdf2@0.05")
+    assert ranks == st.REF_RANKS
+    assert {r.name for r in runs} == {"L3_1_bdf2@0.05_r2", "L5_1_bdf2@0.05_r2", "L8_1_bdf2@0.05_r2",
+                                      "L3_1_bdf2@0.05"}            # L3 is in the 1-rank family too
+    runs, _ = sel("--sets", "1", "--levels", "R3")                 # not in the ladder: only the reference
+    assert [r.name for r in runs] == ["L8_1_bdf2@0.05_r2"]
+    runs, ranks = sel("--grid", "--sets", "1", "--levels", "R3", "--dt", "1", "--schemes", "bdf2@0.05",
+                      "--ranks", "2")
+    assert ranks == 2 and {r.name for r in runs} == {"R3_1_bdf2@0.05_r2", "L8_1_bdf2@0.05_r2"}
+    assert sel("--grid")[0] == st.plan()
+    runs, _ = sel("--sets", "3", "--only-reference")
+    assert runs == [st.Run(3, "L8", 1.0, "bdf2@0.05", 2)]
+    runs, _ = sel("--sets", "1", "--ranks", "1", "--levels", "shipped")
+    assert {r.name for r in runs} == {"shipped_1_bdf2@0.05", "shipped_1_backward_euler", "L8_1_bdf2@0.05"}
