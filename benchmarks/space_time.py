@@ -600,11 +600,30 @@ def collect(run: Run, work: Path, results: Path, is_reference: bool) -> dict:
     csv_path, json_path = result_paths(results, run)
     json_path.parent.mkdir(parents=True, exist_ok=True)
     record = summary(run, info, segment_log(d), is_reference, loop_seconds(d / "steps.csv"))
+    record["solver"] = solver_settings(d / "scenario.toml")
     if record["status"] == "completed":
         write_probes(csv_path, read_probes(d / "probes.csv"))
         partial_path(results, run).unlink(missing_ok=True)
     json_path.write_text(json.dumps(record, indent=1, default=str) + "\n")
     return record
+
+
+def solver_settings(path: Path) -> dict:
+    """The ``[solver]`` table of a run's scenario.toml (the scenario's keys and the overrides; a key
+    not there had its default, :func:`newton_rtol`): its Newton tolerances and preset decide its
+    cost; {} when the file is missing."""
+    try:
+        return dict(tomllib.loads(path.read_text()).get("solver", {}))
+    except (OSError, tomllib.TOMLDecodeError):
+        return {}
+
+
+def newton_rtol(record: Mapping) -> float:
+    """The Newton rtol a recorded run ran with: its ``solver`` entry's, else the scenario default."""
+    from poroframe.core.scenario import SOLVER
+
+    default = next(p.default for p in SOLVER if p.name == "rtol")
+    return float((record.get("solver") or {}).get("rtol", default))
 
 
 def loop_seconds(path: Path) -> float | None:
@@ -927,8 +946,9 @@ def _f(v, fmt="{:.3f}") -> str:
 
 def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
     lines = [f"### Set{set_}", "", "| run | cells | Δt [s] | scheme | ranks | RMSE [%-pt] | max [%-pt] "
-             "| RMSE at 5 s [%-pt] | RMSE, time-corrected reference [%-pt] | wall [s] | memory [MB] | steps | Newton | Krylov |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| RMSE at 5 s [%-pt] | RMSE, time-corrected reference [%-pt] | wall [s] | memory [MB] | steps | Newton | Krylov "
+             "| Newton rtol |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["set"] != set_:
             continue
@@ -936,13 +956,13 @@ def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
         tag = " (reference)" if r["is_reference"] else " (published)" if published else ""
         if r.get("status") != "completed":
             lines.append(f"| {r['name']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} "
-                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | |")
+                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | | |")
             continue
         lines.append(f"| {r['rung']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} | {r['ranks']} | "
                      f"{_f(r['rmse'])} | {_f(r['max_err'])} | {_f(r['rmse_at5'])} | {_f(r.get('rmse_time_corrected'))} | "
                      f"{_f(r['wall_time_s'], '{:.0f}')} | "
                      f"{_f(r.get('peak_memory_mb'), '{:.0f}')} | {r.get('steps')} | {r.get('newton_iterations')} | "
-                     f"{r.get('linear_iterations')} |")
+                     f"{r.get('linear_iterations')} | {newton_rtol(r):g} |")
     return lines + [""]
 
 

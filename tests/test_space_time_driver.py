@@ -115,6 +115,11 @@ def test_states_resume_and_collect(tmp_path):
     assert st.state_of(done, work, results) == "done"
     assert rec["loop_s"] is None and rec["wall_time_s"] == 5.0
     assert rec["peak_memory_mb"] == 180.0 and rec["segments"] == 2
+    assert rec["solver"] == {}                       # no scenario.toml in the fake run
+    (st.run_dir(work, done) / "scenario.toml").write_text('[solver]\nrtol = 1e-07\npreset = "auto"\n')
+    rec = st.collect(done, work, results, is_reference=False)
+    assert rec["solver"] == {"rtol": 1e-7, "preset": "auto"} and st.newton_rtol(rec) == 1e-7
+    assert st.newton_rtol({"solver": {}}) == st.newton_rtol({}) == 1e-9        # the scenario default
     csv_path, json_path = st.result_paths(results, done)
     p = st.read_probes(csv_path)
     assert list(p) == ["time", "ldf_pct", "ldf_z_pct"] and p["ldf_pct"][-1] == 106.0
