@@ -62,6 +62,15 @@ def step_rows(steps_csv: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def checkpoint_steps(d: Path) -> int:
+    """The steps the newest checkpoint of run directory ``d`` holds (its own copy of steps.csv):
+    where a resume starts. The run's steps.csv may be ahead of it, with steps made after the
+    checkpoint that the resume computes again."""
+    newest = max((c for c in (d / "checkpoints").glob("step-*") if (c / "steps.csv").is_file()),
+                 key=lambda c: c.name, default=None)
+    return len(step_rows(newest / "steps.csv")) if newest else len(step_rows(d / "steps.csv"))
+
+
 def new_steps(rows: Sequence[dict], before: int) -> list[dict]:
     """The steps after the first ``before`` rows, each with its own wall time [s] (steps.csv's
     ``wall_s`` is cumulative; the first new step's includes the resumed run's set-up)."""
@@ -80,7 +89,7 @@ def run_variant(source: Path, v: Variant, work: Path, steps: int, ranks: int, gr
     if d.exists():
         shutil.rmtree(d)
     shutil.copytree(source, d, ignore=shutil.ignore_patterns("*.driver.log"))
-    before = len(step_rows(d / "steps.csv"))
+    before = checkpoint_steps(d)
     cmd = resume_command(d, ranks, v.overrides())
     with open(d / "variant.log", "w") as log:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,

@@ -45,3 +45,14 @@ def test_the_source_is_never_the_work_folder(tmp_path):
                  "--out", str(tmp_path / "o")])
     with pytest.raises(SystemExit, match="no checkpoints"):
         pv.main([str(tmp_path), "--variant", "a", "--work", str(tmp_path / "w"), "--out", str(tmp_path / "o")])
+
+
+def test_a_resume_starts_at_the_newest_checkpoints_steps_not_the_runs(tmp_path):
+    header = "time,dt,newton,krylov,factorisations,error,rejected,wall_s\n"
+    row = "1.0,1.0,2,10,1,,0,5.0\n"
+    (tmp_path / "steps.csv").write_text(header + row * 5)          # two steps past the checkpoint
+    assert pv.checkpoint_steps(tmp_path) == 5                      # no checkpoint: the run's own
+    for step, n in (("step-00000002", 2), ("step-00000003", 3)):
+        (tmp_path / "checkpoints" / step).mkdir(parents=True)
+        (tmp_path / "checkpoints" / step / "steps.csv").write_text(header + row * n)
+    assert pv.checkpoint_steps(tmp_path) == 3
