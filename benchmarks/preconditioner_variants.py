@@ -63,12 +63,14 @@ def step_rows(steps_csv: Path) -> list[dict]:
 
 
 def checkpoint_steps(d: Path) -> int:
-    """The steps the newest checkpoint of run directory ``d`` holds (its own copy of steps.csv):
-    where a resume starts. The run's steps.csv may be ahead of it, with steps made after the
-    checkpoint that the resume computes again."""
+    """The steps where a resume of the copy ``d`` starts: its newest checkpoint's own steps.csv,
+    copied over the copy's (the run's steps.csv may be ahead of it, with steps made after the
+    checkpoint, which the resume computes again and which must not count as the variant's)."""
     newest = max((c for c in (d / "checkpoints").glob("step-*") if (c / "steps.csv").is_file()),
                  key=lambda c: c.name, default=None)
-    return len(step_rows(newest / "steps.csv")) if newest else len(step_rows(d / "steps.csv"))
+    if newest is not None:
+        shutil.copyfile(newest / "steps.csv", d / "steps.csv")
+    return len(step_rows(d / "steps.csv"))
 
 
 def new_steps(rows: Sequence[dict], before: int) -> list[dict]:

@@ -56,3 +56,4 @@ def test_a_resume_starts_at_the_newest_checkpoints_steps_not_the_runs(tmp_path):
         (tmp_path / "checkpoints" / step).mkdir(parents=True)
         (tmp_path / "checkpoints" / step / "steps.csv").write_text(header + row * n)
     assert pv.checkpoint_steps(tmp_path) == 3
+    assert len(pv.step_rows(tmp_path / "steps.csv")) == 3       # the copy's history as the resume starts it
