@@ -156,6 +156,8 @@ ROW_NOTES = {
     "fast-sor": "commit 31cff34: as fast-0.2, with the fieldsplit preset's SOR smoother on the u block, the Jacobian lagged once per solve (JACOBIAN_LAG 2), no lifting once the iterate meets the Dirichlet values, and the AMG rebuilt when dt changed by 5x (refactor_dt_ratio)",
     "fast-sor-now": "fast-sor's options rerun on the code of 2026-12-15 (commit 1986439), beside fast-sor-p3",
     "fast-sor-p3": "as fast-sor-now, with three BoomerAMG V-cycles on the p block (fieldsplit_p_pc_hypre_boomeramg_max_iter=3), the cure of the L8 reference's Krylov growth (benchmarks/results/space_time_findings.md)",
+    "p3-again": "fast-sor's options on the code of 2026-12-15 evening (the fieldsplit preset with three V-cycles on p), rerun beside p-lu",
+    "p-lu": "as p3-again, the p block solved by MUMPS LU instead of BoomerAMG (the cure of the Set2 L8 reference's linear failures, benchmarks/results/space_time_findings.md); 25 s of unit tests ran beside it, so its wall time is an upper bound",
 }
 
 REFERENCE_NOTE = ("\nldf_pct against the time-converged reference on the same mesh "

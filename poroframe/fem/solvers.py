@@ -12,13 +12,14 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
 ``chord``      the Jacobian and its factorisation are both kept (the chord / modified Newton
                method): each iteration costs one residual and one triangular solve; Newton converges
                linearly, and the Jacobian is rebuilt under the same rules as ``lagged``.
-``fieldsplit`` no factorisation: memory grows linearly with the mesh, the choice for big meshes
-               and many ranks. FGMRES on the block system with a multiplicative (block
-               lower-triangular) fieldsplit preconditioner: one smoothed-aggregation AMG V-cycle
-               (GAMG, block size = space dimension, rigid-body near-nullspace, one local symmetric
-               SOR sweep as smoother) on the displacement block ``u`` (the vector fields), three
-               BoomerAMG V-cycles (HMIS, ext+i) on the pressure block ``p`` (the scalar fields
-               together). The linear system is built for it (see :mod:`poroframe.fem.linear`):
+``fieldsplit`` no factorisation of the displacement, the bulk of the unknowns (about 92 % on the
+               phalanx): the choice for big meshes and many ranks. FGMRES on the block system
+               with a multiplicative (block lower-triangular) fieldsplit preconditioner: one
+               smoothed-aggregation AMG V-cycle (GAMG, block size = space dimension, rigid-body
+               near-nullspace, one local symmetric SOR sweep as smoother) on the displacement
+               block ``u`` (the vector fields), an LU factorisation (``linear_solver``) of the
+               pressure block ``p`` (the scalar fields together; BoomerAMG there failed on
+               some states of big meshes, see the preset's options). The linear system is built for it (see :mod:`poroframe.fem.linear`):
                the phases' row combinations (the p_l row becomes the interstitial-fluid
                balance, whose block is not indefinite), the preconditioning matrix P = J + the
                phases' preconditioner terms (the fixed-stress mass), and a constant per-block
@@ -120,16 +121,14 @@ def _fieldsplit(solver: Mapping[str, Any]) -> dict:
         # + Jacobi, at 60 % of the cost per V-cycle (docs/solvers.md)
         "fieldsplit_u_mg_levels_ksp_type": "richardson", "fieldsplit_u_mg_levels_pc_type": "sor",
         "fieldsplit_u_mg_levels_ksp_max_it": 1,
-        "fieldsplit_p_ksp_type": "preonly", "fieldsplit_p_pc_type": "hypre",
-        "fieldsplit_p_pc_hypre_type": "boomeramg", "fieldsplit_p_pc_hypre_boomeramg_coarsen_type": "HMIS",
-        "fieldsplit_p_pc_hypre_boomeramg_interp_type": "ext+i",
-        "fieldsplit_p_pc_hypre_boomeramg_strong_threshold": 0.25,
-        "fieldsplit_p_pc_hypre_boomeramg_P_max": 4, "fieldsplit_p_pc_hypre_boomeramg_agg_nl": 0,
-        # three V-cycles on the pressures: on the 237k-cell L8 mesh one V-cycle let the Krylov
-        # count grow to 90-160 per step at dt = 10 s (3.4x the time per step); the p block is
-        # small, so on the 35k-cell refined mesh three cost nothing (631 s against 643 s over
-        # the full protocol; benchmarks/results/space_time_findings.md)
-        "fieldsplit_p_pc_hypre_boomeramg_max_iter": 3,
+        # the pressures exactly, by LU of their (scaled) block: BoomerAMG on it, with one V-cycle
+        # or three, failed outright on states of the 237k-cell L8 mesh (FGMRES made no progress
+        # in 300 iterations, twice, then the step was halved: 10-13 min lost each time), where
+        # LU converges in 8 iterations; LU costs the same time there (two steps from one state:
+        # 19/41 Krylov, 60/55 s against three V-cycles' 22/41, 59/54 s) and no more memory. The
+        # block is 2 of the ~25 unknowns per vertex (8 % of L8's), so its factorisation stays
+        # small next to the displacement's AMG (docs/solvers.md; space_time_findings.md)
+        "fieldsplit_p_ksp_type": "preonly", **{f"fieldsplit_p_{k}": v for k, v in _lu(solver).items()},
     }
 
 
