@@ -4,8 +4,8 @@ wall time of each step against the run's own options (issue 18: the L8 reference
 
     bin/fenicsx python3 -m benchmarks.preconditioner_variants RUN_DIR --steps 2 --ranks 2 \\
         --variant baseline \\
-        --variant 'p3=fieldsplit_p_pc_hypre_boomeramg_max_iter=3' \\
-        --variant 'p_lu=fieldsplit_p_pc_type="lu",fieldsplit_p_pc_factor_mat_solver_type="mumps"' \\
+        --variant 'p_amg=fieldsplit_p_pc_type="hypre",fieldsplit_p_pc_hypre_type="boomeramg"' \\
+        --variant 'u_sor2=fieldsplit_u_mg_levels_ksp_max_it=2,ksp_max_it=100' \\
         --work /work/keep/pc_variants --out benchmarks/results/preconditioner_variants_L8
 
 A variant is ``NAME`` (the run's options as they are) or ``NAME=OPTION=VALUE,...``: raw PETSc
