@@ -1,6 +1,7 @@
 """The linear system a block preconditioner sees: the phases' row combinations (a test-function
 substitution in the residual), the per-block diagonal scaling of the Jacobian and of the
-preconditioning matrix, and the inexact-Newton (Eisenstat–Walker) Krylov tolerance."""
+preconditioning matrix, the inexact-Newton (Eisenstat–Walker) Krylov tolerance, and the stop of a
+Krylov solve that has stagnated."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import Sequence
 
 import numpy as np
 import ufl
+from petsc4py import PETSc
 
 from poroframe.core.phase import VECTOR, Field, RowCombination
 
@@ -116,3 +118,36 @@ class ForcingTerm:
             eta = max(eta, self.margin * self.target / r)
         self._r, self._eta = r, float(np.clip(eta, self.minimum, self.maximum))
         return self._eta
+
+
+class Stagnation:
+    """A Krylov convergence test added to PETSc's own: a solve whose residual norm, after at least
+    ``window`` iterations, is above ``ratio`` times its value ``window`` iterations earlier has
+    stagnated and is stopped (DIVERGED_BREAKDOWN) instead of running on to ``ksp_max_it``; the
+    Newton solver then fails or retries the step as for any failed linear solve.
+
+    Why: on the 237k-cell L8 phalanx a preconditioner that had gone useless left FGMRES's
+    residual at 1.000 of its start for all of its 300 iterations, twice per step (kept and fresh
+    preconditioner), 10–13 minutes per failure (benchmarks/results/space_time_findings.md).
+    Converging solves there reduce the residual 1000-fold in 10–40 iterations, so 50 iterations
+    with less than 1 % reduction stop only a solve that has stopped converging.
+    ``stopped``: the solves stopped so far; ``last``: (iterations, residual ratio) of the latest.
+    """
+
+    def __init__(self, window: int = 50, ratio: float = 0.99):
+        self.window, self.ratio = window, ratio
+        self._history: list[float] = []
+        self.stopped = 0
+        self.last: tuple[int, float] | None = None
+
+    def __call__(self, ksp, its: int, rnorm: float, *args, **kwargs) -> int:
+        if its == 0:
+            self._history = []
+        self._history.append(float(rnorm))
+        if its >= self.window and len(self._history) > self.window:
+            before = self._history[-1 - self.window]
+            if before > 0 and rnorm > self.ratio * before:
+                self.stopped += 1
+                self.last = (its, float(rnorm / before))
+                return PETSc.KSP.ConvergedReason.DIVERGED_BREAKDOWN
+        return PETSc.KSP.ConvergedReason.ITERATING

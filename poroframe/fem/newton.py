@@ -16,7 +16,7 @@ from petsc4py import PETSc
 from poroframe.fem.compilation import jit
 from poroframe.fem.convergence import BlockConvergence
 from poroframe.fem.fieldsplit import Split, set_splits
-from poroframe.fem.linear import BlockScaling, ForcingTerm
+from poroframe.fem.linear import BlockScaling, ForcingTerm, Stagnation
 from poroframe.fem.reuse import Reuse, ReusePolicy
 
 _solver_ids = itertools.count()
@@ -36,6 +36,8 @@ class NewtonResult:
     residual_norm: float          # max over blocks of |F_i| / reference_i (scaled, -)
     block_norms: tuple[float, ...]  # |F_i| per block, in that equation's own units
     factorisations: int = 0       # preconditioner set-ups (e.g. LU factorisations) in this solve
+    stagnated: str = ""           # a Krylov solve stopped as stagnated: "after N iterations, residual
+                                  # R× its value 50 iterations earlier" (Stagnation); "" if none
 
 
 class NewtonSolver:
@@ -50,7 +52,9 @@ class NewtonSolver:
     ``P`` is the form of a preconditioning matrix other than the Jacobian; ``scaling`` solves
     each linear system in per-block scaled unknowns (:class:`~poroframe.fem.linear.BlockScaling`);
     ``forcing`` sets the Krylov tolerance of each iteration (inexact Newton,
-    :class:`~poroframe.fem.linear.ForcingTerm`). A failed solve with a kept preconditioner is
+    :class:`~poroframe.fem.linear.ForcingTerm`). A Krylov solve (any KSP but preonly) that has
+    stagnated is stopped early (``stagnation``, :class:`~poroframe.fem.linear.Stagnation`) and
+    counts as a failed linear solve. A failed solve with a kept preconditioner is
     retried once as plain Newton.
     """
 
@@ -122,6 +126,9 @@ class NewtonSolver:
             start = self._x.getOwnershipRange()[0]
             self._objects += set_splits(ksp.getPC(), splits, start, owned, self._comm)
         ksp.setFromOptions()
+        self.stagnation = Stagnation()
+        if ksp.getType() != PETSc.KSP.Type.PREONLY:
+            ksp.addConvergenceTest(self.stagnation)
         snes.setConvergenceTest(self._converged)
         return snes
 
@@ -233,7 +240,7 @@ class NewtonSolver:
         """Solve from the current state of ``w`` and leave the (last) iterate in it."""
         self._w.x.petsc_vec.copy(self._x)
         self._x.copy(self._x0)
-        before = self._policy.factorisations
+        before, stopped = self._policy.factorisations, self.stagnation.stopped
         reason, iterations, linear = self._snes_solve()
         if reason <= 0 and self._policy.reuse.keeps:
             # a kept preconditioner may have gone stale, or the chord method diverged: retry
@@ -250,7 +257,17 @@ class NewtonSolver:
         return NewtonResult(converged=reason > 0, reason=_REASONS.get(reason, str(reason)),
                             iterations=iterations, linear_iterations=linear,
                             residual_norm=scaled, block_norms=tuple(float(v) for v in block_norms),
-                            factorisations=self._policy.factorisations - before)
+                            factorisations=self._policy.factorisations - before,
+                            stagnated=self._stagnation_note(stopped))
+
+    def _stagnation_note(self, stopped_before: int) -> str:
+        """What the stagnation test stopped during this solve ("" if nothing)."""
+        if self.stagnation.stopped == stopped_before or self.stagnation.last is None:
+            return ""
+        its, ratio = self.stagnation.last
+        n = self.stagnation.stopped - stopped_before
+        return (f"{n} Krylov solve(s) stopped as stagnated, the last after {its} iterations with its "
+                f"residual at {ratio:.3f} of its value {self.stagnation.window} iterations earlier")
 
     def _snes_solve(self) -> tuple[int, int, int]:
         """One SNES solve from ``_x``: (reason, Newton iterations, linear iterations)."""

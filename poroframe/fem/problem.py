@@ -401,7 +401,8 @@ class Problem:
             raise SolveError(f"step {step}, t = {t:g} s: Newton did not converge ({result.reason}) "
                              f"after {result.iterations} iterations, residual {result.residual_norm:.3e}; "
                              f"largest residual in the equation of field {worst!r} "
-                             f"({', '.join(f'{k}: {v:.2e}' for k, v in norms.items())})")
+                             f"({', '.join(f'{k}: {v:.2e}' for k, v in norms.items())})"
+                             + (f"; {result.stagnated}" if result.stagnated else ""))
         return result
 
     def accept(self) -> None:

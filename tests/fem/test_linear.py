@@ -1,7 +1,7 @@
 """The linear system of the block presets (poroframe.fem.linear): the row combination keeps the
 solution, the block scaling keeps the Newton step and equalises the blocks, the
-Eisenstat–Walker forcing term follows its formula, and the split of the displacement block is
-nodal."""
+Eisenstat–Walker forcing term follows its formula, the split of the displacement block is
+nodal, and a stagnated Krylov solve is stopped early."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from petsc4py import PETSc
 from poroframe.core.phase import Field, RowCombination
 from poroframe.fem.fieldsplit import Split, set_splits
 from poroframe.fem.forms import compile_form
-from poroframe.fem.linear import BlockScaling, ForcingTerm, combine_rows
+from poroframe.fem.linear import BlockScaling, ForcingTerm, Stagnation, combine_rows
 from poroframe.fem.spaces import mixed_space
 
 
@@ -156,3 +156,50 @@ def test_the_displacement_split_is_nodal():
     objects2 = set_splits(PETSc.KSP().create(comm).getPC(), [Split("u", np.arange(n), coords, comps[::-1].copy())],
                           0, n, comm)
     assert [o for o in objects2 if isinstance(o, PETSc.IS)][0].getBlockSize() == 1
+
+
+def test_stagnation_stops_a_flat_residual_history_only():
+    Reason = PETSc.KSP.ConvergedReason
+    test = Stagnation(window=5, ratio=0.99)
+    flat = [test(None, k, 1.0 - 1e-9 * k) for k in range(6)]
+    assert flat[:5] == [Reason.ITERATING] * 5 and flat[5] == Reason.DIVERGED_BREAKDOWN
+    assert test.stopped == 1 and test.last[0] == 5 and test.last[1] == pytest.approx(1.0)
+    slow = [test(None, k, 0.995 ** k) for k in range(200)]      # 2.5 % per 5 iterations: converging
+    assert set(slow) == {Reason.ITERATING} and test.stopped == 1
+    assert test(None, 0, 1.0) == Reason.ITERATING              # a new solve starts a new history
+    assert [test(None, k, 1.0) for k in range(1, 5)] == [Reason.ITERATING] * 4
+
+
+def _shift_solve(n: int, stagnation: Stagnation | None) -> tuple[int, int]:
+    """FGMRES without preconditioner on the cyclic shift (A e_i = e_{i+1}), b = e_0: the residual
+    stays at ‖b‖ until iteration n, the textbook stagnation of GMRES."""
+    A = PETSc.Mat().createAIJ([n, n], nnz=1, comm=PETSc.COMM_SELF)
+    for i in range(n):
+        A.setValue((i + 1) % n, i, 1.0)
+    A.assemble()
+    b = A.createVecLeft()
+    b.set(0.0)
+    b.setValue(0, 1.0)
+    b.assemble()
+    x = b.duplicate()
+    ksp = PETSc.KSP().create(PETSc.COMM_SELF)
+    ksp.setOperators(A)
+    ksp.setType("fgmres")
+    ksp.getPC().setType("none")
+    ksp.setTolerances(rtol=1e-8, max_it=3 * n)
+    ksp.setGMRESRestart(3 * n)
+    if stagnation is not None:
+        ksp.addConvergenceTest(stagnation)
+    ksp.solve(b, x)
+    out = ksp.getIterationNumber(), ksp.getConvergedReason()
+    for o in (ksp, A, b, x):
+        o.destroy()
+    return out
+
+
+def test_stagnation_stops_gmres_early_and_leaves_petscs_own_test_working():
+    its, reason = _shift_solve(120, None)
+    assert its == 120 and reason > 0                       # converged, at the very end
+    test = Stagnation()
+    assert _shift_solve(120, test) == (test.window, PETSc.KSP.ConvergedReason.DIVERGED_BREAKDOWN)
+    assert test.stopped == 1

@@ -1,4 +1,5 @@
-"""The discrete problem (poroframe.fem.problem): updated geometry, internal variables made on demand."""
+"""The discrete problem (poroframe.fem.problem): updated geometry, internal variables made on demand,
+a stagnated linear solve named in the failure."""
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ from mpi4py import MPI
 from poroframe.core import scenario as sc
 from poroframe.core.model import prepare
 from poroframe.core.plugin import load_registry
+from poroframe.errors import SolveError
 from poroframe.fem.problem import Problem
 from poroframe.run import petsc_options
 from tests.helpers import SCENARIOS
@@ -48,4 +50,17 @@ def test_porosity_exists_only_when_the_run_uses_it():
     problem.destroy()
     model, _, problem = build([])       # eps_l_bottom probes ε^l = (1 − S_c)·ε
     assert model.active_internal == {"eps"} and [v.name for _, v, _ in problem.internal] == ["eps"]
+    problem.destroy()
+
+
+def test_a_stagnated_krylov_solve_fails_the_step_and_is_named():
+    _, _, problem = build(['solver.preset="fieldsplit"'])
+    assert problem.solver.stagnation.stopped == 0
+    problem.solver.stagnation.window, problem.solver.stagnation.ratio = 1, 1e-30   # every solve "stagnates"
+    V, dofs = problem.field_function("u")
+    problem.w.x.array[dofs] = 1e-9 * np.random.default_rng(0).random(len(dofs))    # off equilibrium
+    problem.w.x.scatter_forward()
+    with pytest.raises(SolveError, match=r"DIVERGED_LINEAR_SOLVE.*stopped as stagnated, the last after 1 "):
+        problem.solve(1, 0.5)
+    assert problem.solver.stagnation.stopped >= 1
     problem.destroy()
