@@ -19,7 +19,8 @@ scenario's ``[solver] preset``; ``[solver.petsc]`` options are applied over the 
                near-nullspace, one local symmetric SOR sweep as smoother) on the displacement
                block ``u`` (the vector fields), an LU factorisation (``linear_solver``) of the
                pressure block ``p`` (the scalar fields together; BoomerAMG there failed on
-               some states of big meshes, see the preset's options). The linear system is built for it (see :mod:`poroframe.fem.linear`):
+               some states of big meshes, see the preset's options). The linear system is
+               built for it (see :mod:`poroframe.fem.linear`):
                the phases' row combinations (the p_l row becomes the interstitial-fluid
                balance, whose block is not indefinite), the preconditioning matrix P = J + the
                phases' preconditioner terms (the fixed-stress mass), and a constant per-block
@@ -108,8 +109,8 @@ def _lagged(solver: Mapping[str, Any]) -> dict:
 
 
 def _fieldsplit(solver: Mapping[str, Any]) -> dict:
-    """FGMRES with one multiplicative fieldsplit sweep u | p, one AMG V-cycle per block (see the
-    module docstring; benchmarks/results/solver_research.md for the measurements behind it)."""
+    """FGMRES with one multiplicative fieldsplit sweep u | p: one AMG V-cycle on u, LU on p (see
+    the module docstring; benchmarks/results/solver_research.md for the measurements behind it)."""
     return {
         "ksp_type": "fgmres", **_krylov(solver), "ksp_norm_type": "unpreconditioned",
         "ksp_max_it": 300, "ksp_gmres_restart": 100,
@@ -125,9 +126,11 @@ def _fieldsplit(solver: Mapping[str, Any]) -> dict:
         # or three, failed outright on states of the 237k-cell L8 mesh (FGMRES made no progress
         # in 300 iterations, twice, then the step was halved: 10-13 min lost each time), where
         # LU converges in 8 iterations; LU costs the same time there (two steps from one state:
-        # 19/41 Krylov, 60/55 s against three V-cycles' 22/41, 59/54 s) and no more memory. The
-        # block is 2 of the ~25 unknowns per vertex (8 % of L8's), so its factorisation stays
-        # small next to the displacement's AMG (docs/solvers.md; space_time_findings.md)
+        # 19/41 Krylov, 60/55 s against three V-cycles' 22/41, 59/54 s), and on the refined mesh
+        # 656 s against 672 s over the full protocol with 2 % more memory (894 against 874 MB per
+        # rank). The block is 2 of the ~25 unknowns per vertex (8 % of L8's), so its
+        # factorisation stays small next to the displacement's AMG (docs/solvers.md;
+        # benchmarks/results/space_time_findings.md)
         "fieldsplit_p_ksp_type": "preonly", **{f"fieldsplit_p_{k}": v for k, v in _lu(solver).items()},
     }
 
