@@ -1238,13 +1238,14 @@ def parser() -> argparse.ArgumentParser:
 def selection(args) -> tuple[list[Run], int]:
     """The selected runs and the references' rank count: with ``--grid`` the cross product of the
     dimensions given (the reference on the most ranks given); else the default ladder with the
-    given dimensions as filters (the reference on REF_RANKS unless --ranks says otherwise)."""
+    given dimensions as filters, the references always included and on REF_RANKS (``--ranks 1``
+    selects the 1-rank runs, not a second reference on 1 rank)."""
     if args.grid:
         ranks = args.ranks or [1]
         return plan(args.sets, args.levels or [*map(str, LEVELS), *PUBLISHED], args.dt or DTS,
                     args.schemes or SCHEMES, ranks, args.ref_level, args.ref_dt, args.only_reference,
                     args.ref_scheme), max(ranks)
-    ref_ranks = max(args.ranks) if args.ranks else REF_RANKS
+    ref_ranks = REF_RANKS
     ref = reference_of(1, args.ref_level, args.ref_dt, ref_ranks, args.ref_scheme)
     if args.only_reference:
         return [Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks) for s in args.sets], ref_ranks

@@ -429,4 +429,4 @@ def test_selection_filters_the_ladder_or_builds_the_grid():
     runs, _ = sel("--sets", "3", "--only-reference")
     assert runs == [st.Run(3, "L8", 1.0, "bdf2@0.05", 2)]
     runs, _ = sel("--sets", "1", "--ranks", "1", "--levels", "shipped")
-    assert {r.name for r in runs} == {"shipped_1_bdf2@0.05", "shipped_1_backward_euler", "L8_1_bdf2@0.05"}
+    assert {r.name for r in runs} == {"shipped_1_bdf2@0.05", "shipped_1_backward_euler", "L8_1_bdf2@0.05_r2"}
