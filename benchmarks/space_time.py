@@ -909,7 +909,8 @@ def error_rows(stats: Sequence[dict], probes: Mapping, refs: Mapping[int, Run]) 
 def mesh_table(stats: Sequence[dict], probes: Mapping, set_: int, dt: float = PUBLISHED_RUN[1],
                scheme: str = PUBLISHED_RUN[2], against: tuple[str, dict] | None = None) -> list[dict]:
     """The study's metric: each rung at one Δt and scheme (default: Δt = 1 s backward Euler, the
-    study's) against the finest such rung, or against ``against`` = (its name, its probes)."""
+    study's) against the finest such rung, or against ``against`` = (its run name, its probes). The
+    run measured against has no row (it would read 0 against itself), so a lone rung gives none."""
     cand = [s for s in stats if s["set"] == set_ and s["dt"] == dt and s["scheme"] == scheme
             and s.get("status") == "completed" and (set_, s["name"]) in probes]
     best = {}
@@ -921,9 +922,13 @@ def mesh_table(stats: Sequence[dict], probes: Mapping, set_: int, dt: float = PU
         return []
     if against is None:
         finest = cand[-1]
-        against = (finest["rung"], probes[set_, finest["name"]])
+        against, itself = (finest["rung"], probes[set_, finest["name"]]), finest["name"]
+    else:
+        itself = against[0]
     rows = []
     for s in cand:
+        if s["name"] == itself:                     # the run measured against: not a row of its own
+            continue
         metric, rmse, n = study_rmse(against[1], probes[set_, s["name"]])
         rows.append({"set": set_, "rung": s["rung"], "cells": s.get("cells"), "scheme": scheme, "dt": dt,
                      "study_rmse": metric, "rmse": rmse, "n": n, "paper": STUDY_RUNGS.get(s["rung"]),

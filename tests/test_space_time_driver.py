@@ -337,12 +337,21 @@ def test_mesh_table_against_the_finest_rung_or_a_given_reference():
                           "status": "completed", "cells": cells})
             probes[1, r.name] = {"time": t, "ldf_pct": np.full_like(t, 100 + shift + extra)}
     rows = st.mesh_table(stats, probes, 1)
-    assert [r["rung"] for r in rows] == ["coarse", "L5", "L7"] and rows[-1]["rmse"] == 0.0
+    assert [r["rung"] for r in rows] == ["coarse", "L5"] and rows[-1]["against"] == "L7"
+    assert rows[-1]["rmse"] == pytest.approx(1.0)
     assert rows[0]["rmse"] == pytest.approx(2.0) and rows[0]["n"] == 151 and rows[0]["paper"] == 5.5
     assert rows[0]["study_rmse"] == pytest.approx(2.0 / math.sqrt(151))
     ref = {"time": np.arange(0.0, 200.0, 3.7), "ldf_pct": np.full(55, 100.0)}      # other output times
     rows = st.mesh_table(stats, probes, 1, 1.0, "bdf2@0.05", ("L8_1_bdf2@0.05", ref))
     assert [round(r["rmse"], 9) for r in rows] == [2.5, 1.5, 0.5] and rows[0]["against"] == "L8_1_bdf2@0.05"
+    lone = [s for s in stats if s["rung"] == "coarse"]          # one rung only: nothing to compare
+    assert st.mesh_table(lone, probes, 1) == []
+    r8 = st.Run(1, "L8", 1.0, "bdf2@0.05")                      # the reference among the rungs: no row
+    stats.append({"set": 1, "rung": "L8", "dt": 1.0, "scheme": "bdf2@0.05", "ranks": 2, "name": r8.name,
+                  "status": "completed", "cells": 236803})
+    probes[1, r8.name] = ref
+    rows = st.mesh_table(stats, probes, 1, 1.0, "bdf2@0.05", (r8.name, ref))
+    assert [r["rung"] for r in rows] == ["coarse", "L5", "L7"]
 
 
 def test_rim_refined_rungs_keep_their_family():
