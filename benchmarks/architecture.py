@@ -21,7 +21,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # lowest first: a room may import from its own layer or lower ones only
 LAYERS = (
-    ("poroframe", "poroframe.errors", "poroframe.environment"),   # poroframe/__init__: the version
+    ("poroframe", "poroframe.errors", "poroframe.environment",    # poroframe/__init__: the version
+     "poroframe.checkpoint_format"),
     ("poroframe.core",),
     ("poroframe.fem",),
     ("poroframe.run",),

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Sequence
 
 from benchmarks.space_time import resume_command
+from poroframe.checkpoint_format import newest_good
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,13 +64,15 @@ def step_rows(steps_csv: Path) -> list[dict]:
 
 
 def checkpoint_steps(d: Path) -> int:
-    """The steps where a resume of the copy ``d`` starts: its newest checkpoint's own steps.csv,
-    copied over the copy's (the run's steps.csv may be ahead of it, with steps made after the
-    checkpoint, which the resume computes again and which must not count as the variant's)."""
-    newest = max((c for c in (d / "checkpoints").glob("step-*") if (c / "steps.csv").is_file()),
-                 key=lambda c: c.name, default=None)
-    if newest is not None:
-        shutil.copyfile(newest / "steps.csv", d / "steps.csv")
+    """The steps where a resume of the copy ``d`` starts: the steps.csv of the checkpoint the
+    resume takes (the newest good one, :func:`poroframe.checkpoint_format.newest_good`), copied
+    over the copy's (the run's steps.csv may be ahead of it, with steps made after the checkpoint,
+    which the resume computes again and which must not count as the variant's)."""
+    found = newest_good(d)
+    if isinstance(found, tuple):
+        raise SystemExit(f"{d}: no good checkpoint to resume from: " + "; ".join(found))
+    if found is not None:
+        shutil.copyfile(found.path / "steps.csv", d / "steps.csv")
     return len(step_rows(d / "steps.csv"))
 
 

@@ -85,6 +85,8 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from poroframe.checkpoint_format import Found, newest_good
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "space_time"
 WORK = Path("/tmp/poroframe-space-time")
@@ -542,7 +544,8 @@ def _json(path: Path) -> dict | None:
 
 def state_of(run: Run, work: Path, results: Path) -> str:
     """``done`` (in RESULTS), ``failed`` (recorded so), ``collect`` (completed in WORK, not copied),
-    ``resume`` (a checkpoint, not completed), ``new``."""
+    ``resume`` (a good checkpoint, not completed), ``damaged`` (checkpoints, none of them good:
+    left for a person to look at), ``new``."""
     recorded = _json(result_paths(results, run)[1])
     if recorded is not None:
         return "done" if recorded.get("status") == "completed" else "failed"
@@ -550,16 +553,16 @@ def state_of(run: Run, work: Path, results: Path) -> str:
     info = _json(d / "run.json") or {}
     if info.get("status") == "completed":
         return "collect"
-    if any((d / "checkpoints").glob("step-*")):
-        return "resume"
-    return "new"
+    found = newest_good(d)
+    if found is None:
+        return "new"
+    return "damaged" if isinstance(found, tuple) else "resume"
 
 
 def done_until(run: Run, work: Path) -> float:
-    """Simulated time [s] the run's newest checkpoint reached (0: none)."""
-    times = [(_json(c / "checkpoint.json") or {}).get("time", 0.0)
-             for c in (run_dir(work, run) / "checkpoints").glob("step-*")]
-    return float(max(times, default=0.0))
+    """Simulated time [s] the checkpoint a resume of the run would take reached (0: none)."""
+    found = newest_good(run_dir(work, run))
+    return float(found.manifest["time"]) if isinstance(found, Found) else 0.0
 
 
 def segment_log(d: Path) -> list[dict]:
@@ -756,6 +759,10 @@ def cmd_run(runs: Sequence[Run], refs: set[Run], args) -> int:
     for r in runs:
         if state_of(r, work, results) == "collect":
             collect(r, work, results, r in refs)
+    for r in runs:
+        if state_of(r, work, results) == "damaged":
+            print(f"space_time: {r.folder}/{r.name}: left out: no good checkpoint in {run_dir(work, r)} "
+                  f"({'; '.join(newest_good(run_dir(work, r)))}); move it away to start the run again", flush=True)
     todo = [r for r in runs if state_of(r, work, results) in ("new", "resume")
             or (args.retry_failed and state_of(r, work, results) == "failed")]
     est = estimates(todo, args)

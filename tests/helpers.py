@@ -110,3 +110,22 @@ def output_phase_plugin(name: str, description: str, params, outputs):
             register(PhaseType(name, description, params, build))
 
     return Plugin()
+
+
+def good_checkpoint(d: Path, files: dict[str, str], time: float = 1.0, step: int = 1) -> Path:
+    """A checkpoint directory ``d`` with the text ``files`` and a manifest that
+    :mod:`poroframe.checkpoint_format` takes as good (the entries a resume reads, empty)."""
+    import json
+
+    from poroframe import checkpoint_format as cf
+
+    d.mkdir(parents=True)
+    listed = {}
+    for name, text in files.items():
+        (d / name).write_text(text)
+        listed[name] = [(d / name).stat().st_size, cf.sha256(d / name)]
+    manifest = {"format": cf.FORMAT, "step": step, "time": time, "problem": {}, "regions": {},
+                "observers": {"statistics": {"statistics": {}}}, "fingerprint": "x", "plugins": {},
+                "layout": [], "stepper": {}, "files": listed}
+    (d / cf.MANIFEST).write_text(json.dumps(manifest))
+    return d

@@ -4,6 +4,7 @@ the table."""
 import pytest
 
 from benchmarks import preconditioner_variants as pv
+from tests.helpers import good_checkpoint
 
 
 def test_a_variant_is_a_name_and_raw_petsc_options():
@@ -53,7 +54,14 @@ def test_a_resume_starts_at_the_newest_checkpoints_steps_not_the_runs(tmp_path):
     (tmp_path / "steps.csv").write_text(header + row * 5)          # two steps past the checkpoint
     assert pv.checkpoint_steps(tmp_path) == 5                      # no checkpoint: the run's own
     for step, n in (("step-00000002", 2), ("step-00000003", 3)):
-        (tmp_path / "checkpoints" / step).mkdir(parents=True)
-        (tmp_path / "checkpoints" / step / "steps.csv").write_text(header + row * n)
-    assert pv.checkpoint_steps(tmp_path) == 3
+        good_checkpoint(tmp_path / "checkpoints" / step, {"steps.csv": header + row * n})
+    damaged = tmp_path / "checkpoints" / "step-00000004"        # newer, cut off before its manifest
+    damaged.mkdir()
+    (damaged / "steps.csv").write_text(header + row * 4)
+    assert pv.checkpoint_steps(tmp_path) == 3                   # the one the resume takes
     assert len(pv.step_rows(tmp_path / "steps.csv")) == 3       # the copy's history as the resume starts it
+    for step in ("step-00000002", "step-00000003"):
+        (tmp_path / "checkpoints" / step / "steps.csv").write_text(header)     # truncated
+    with pytest.raises(SystemExit, match="no good checkpoint.*step-00000004: no checkpoint.json"):
+        pv.checkpoint_steps(tmp_path)
+

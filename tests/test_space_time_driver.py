@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from benchmarks import space_time as st
+from tests.helpers import good_checkpoint
 
 
 def test_plan_holds_the_ladder_and_one_reference_per_set_once():
@@ -97,9 +98,7 @@ def _fake_run(d, status, checkpoint_time=None, t_end=6.0):
     rows = ["time,ldf_pct,ldf_z_pct,u_probe"] + [f"{v},{100 + v},{100 - v},0" for v in t]
     (d / "probes.csv").write_text("\n".join(rows) + "\n")
     if checkpoint_time is not None:
-        c = d / "checkpoints" / "step-00000004"
-        c.mkdir(parents=True)
-        (c / "checkpoint.json").write_text(json.dumps({"time": checkpoint_time}))
+        good_checkpoint(d / "checkpoints" / "step-00000004", {"probes.csv": "time\n"}, time=checkpoint_time)
 
 
 def test_states_resume_and_collect(tmp_path):
@@ -109,6 +108,13 @@ def test_states_resume_and_collect(tmp_path):
     _fake_run(st.run_dir(work, done), "completed")
     assert [st.state_of(r, work, results) for r in (new, stopped, done)] == ["new", "resume", "collect"]
     assert st.done_until(stopped, work) == 4.0 and st.done_until(new, work) == 0.0
+    damaged = st.Run(1, "L3", 1, "bdf2")                # a checkpoint whose write was cut off
+    (st.run_dir(work, damaged) / "checkpoints" / "step-00000002").mkdir(parents=True)
+    assert st.state_of(damaged, work, results) == "damaged" and st.done_until(damaged, work) == 0.0
+    newer = st.run_dir(work, stopped) / "checkpoints" / "step-00000005"      # newer, truncated
+    good_checkpoint(newer, {"probes.csv": "time\n1\n"}, time=5.0)
+    (newer / "probes.csv").write_text("time\n")
+    assert st.state_of(stopped, work, results) == "resume" and st.done_until(stopped, work) == 4.0
     st.append_segment(st.run_dir(work, done), {"status": "interrupted",
                                                 "statistics": {"wall_time_s": 2.5, "peak_memory_mb": 180.0}}, 2.6, 3)
     rec = st.collect(done, work, results, is_reference=False)

@@ -17,7 +17,7 @@ A checkpoint is written into ``checkpoints/.partial-NNNNNNNN``, synced to disk a
 step; only then are older ones beyond ``keep`` removed. A checkpoint is good when its
 ``checkpoint.json`` reads and every file it lists has its size and checksum, so a write cut off
 by a crash, a truncated or a corrupted file is never taken: resuming falls back to the previous
-good one.
+good one. The format and that test live in :mod:`poroframe.checkpoint_format`, free of MPI.
 
 Exactness: a kept factorisation (the ``chord`` and ``lagged`` presets) is dropped after each
 checkpoint, as a resumed run starts without one; an uninterrupted run with checkpoints and a run
@@ -33,7 +33,7 @@ import json
 import os
 import shutil
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
@@ -41,15 +41,12 @@ from typing import Any, Mapping
 from mpi4py import MPI
 
 from poroframe import fem
+from poroframe.checkpoint_format import (DIRECTORY, FORMAT, HISTORIES, MANIFEST, SHAPE, STATE, Found,  # noqa: F401
+                                         newest_good, problem_with, sha256)
 from poroframe.errors import ScenarioError
 from poroframe.core.geometry import Geometry, Region
 from poroframe.core.scenario import dumps
 
-FORMAT = 2          # 2: the observers' states under "observers" (issue 16)
-DIRECTORY = "checkpoints"
-STATE = "state.bp"
-MANIFEST = "checkpoint.json"
-HISTORIES = ("probes.csv", "steps.csv")
 # tables that say how a run is solved and saved, not what is solved: may change on resume
 RESUMABLE_TABLES = ("solver", "checkpoint")
 
@@ -113,14 +110,6 @@ def layout(model) -> list[list]:
 
 
 # ----------------------------------------------------------------------------- writing
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 22), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
@@ -169,7 +158,7 @@ def write(out: Path, step: int, problem, geometry: Geometry, manifest: Mapping[s
                 if p.is_file():
                     with open(p, "rb") as f:
                         os.fsync(f.fileno())
-                    files[str(p.relative_to(partial))] = [p.stat().st_size, _sha256(p)]
+                    files[str(p.relative_to(partial))] = [p.stat().st_size, sha256(p)]
             size = sum(v[0] for v in files.values()) / 1e6
             body = dict(manifest, format=FORMAT, step=step, problem=scalars, ranks=comm.size,
                         regions={r.name: [r.dim, r.tag] for r in geometry.regions.values()},
@@ -199,93 +188,10 @@ def _raise(comm, error, where) -> None:
 
 
 # ----------------------------------------------------------------------------- finding, reading
-@dataclass(frozen=True)
-class Found:
-    """The checkpoint a run resumes from, and the ones skipped on the way (with why)."""
-
-    path: Path
-    manifest: Mapping[str, Any]
-    skipped: tuple[str, ...] = field(default=())
-
-
-def problem_with(path: Path) -> str | None:
-    """Why the checkpoint directory ``path`` is not good, or None if it is."""
-    m = path / MANIFEST
-    if not m.is_file():
-        return "no checkpoint.json (its write did not finish)"
-    try:
-        manifest = json.loads(m.read_text(encoding="utf-8"))
-    except (ValueError, UnicodeDecodeError, OSError):
-        return "checkpoint.json is unreadable (not JSON)"
-    if not isinstance(manifest, dict):
-        return f"checkpoint.json holds a {type(manifest).__name__}, not a table"
-    if "format" not in manifest:
-        return "checkpoint.json: no entry 'format'"
-    if manifest.get("format") != FORMAT:
-        return f"checkpoint.json: format {manifest.get('format')!r}; this poroframe reads format {FORMAT}"
-    wrong = _wrong_files(manifest.get("files"))
-    if wrong:
-        return f"checkpoint.json: {wrong}"
-    for rel, (size, digest) in manifest["files"].items():
-        p = path / rel
-        if not p.is_file():
-            return f"{rel} is missing"
-        if p.stat().st_size != size:
-            return f"{rel} has {p.stat().st_size} bytes, {size} were written (truncated?)"
-        if _sha256(p) != digest:
-            return f"{rel} does not match its checksum (corrupted)"
-    return None
-
-
-# the entries of checkpoint.json a resume reads, and their JSON types
-SHAPE = {"step": int, "time": (int, float), "problem": dict, "observers": dict, "regions": dict,
-         "fingerprint": str, "plugins": dict, "layout": list, "stepper": dict}
-
-
-def _wrong_files(files: Any) -> str | None:
-    """What is wrong with checkpoint.json's ``files`` entry ({relative path: [size, sha256]}), or None."""
-    if not isinstance(files, dict):
-        return f"entry 'files' is {files!r}, not a table of files"
-    for rel, entry in files.items():
-        if not (isinstance(entry, list) and len(entry) == 2 and isinstance(entry[0], int)
-                and isinstance(entry[1], str)) or not rel or Path(rel).is_absolute() or ".." in Path(rel).parts:
-            return f"files entry {rel!r} is not a relative path with [size, sha256]"
-    return None
-
-
-def _wrong_shape(manifest: Mapping[str, Any]) -> str | None:
-    """What is wrong with the entries a resume reads from a (checksum-good) checkpoint.json, or None."""
-    for key, kind in SHAPE.items():
-        if key not in manifest:
-            return f"no entry {key!r}"
-        if isinstance(manifest[key], bool) or not isinstance(manifest[key], kind):
-            return f"entry {key!r} is {manifest[key]!r}, of the wrong type"
-    stats = manifest["observers"].get("statistics")
-    if not (isinstance(stats, dict) and isinstance(stats.get("statistics"), dict)):
-        return "observers.statistics is missing or not a table"
-    for name, entry in manifest["regions"].items():
-        if not (isinstance(entry, list) and len(entry) == 2 and all(isinstance(v, int) for v in entry)):
-            return f"regions entry {name!r} is not [dim, tag]"
-    return None
-
-
 def find(out: Path, comm: MPI.Comm) -> Found | None:
-    """The newest good checkpoint of the results directory ``out`` (rank 0 looks; collective)."""
-    found = None
-    if comm.rank == 0:
-        skipped = []
-        for path in sorted((Path(out) / DIRECTORY).glob("step-*"), reverse=True):
-            why = problem_with(path)
-            if why is None:
-                manifest = json.loads((path / MANIFEST).read_text(encoding="utf-8"))
-                wrong = _wrong_shape(manifest)
-                if wrong is None:
-                    found = Found(path, manifest, tuple(skipped))
-                    break
-                why = f"checkpoint.json: {wrong}"
-            skipped.append(f"{path.name}: {why}")
-        if found is None and skipped:
-            found = tuple(skipped)
+    """The newest good checkpoint of the results directory ``out`` (rank 0 looks; collective;
+    :func:`poroframe.checkpoint_format.newest_good`); none good among several is an error."""
+    found = newest_good(out) if comm.rank == 0 else None
     found = comm.bcast(found, root=0)
     if isinstance(found, tuple):
         raise ScenarioError(str(Path(out) / DIRECTORY), "", "no good checkpoint: " + "; ".join(found))
