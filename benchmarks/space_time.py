@@ -585,6 +585,7 @@ def summary(run: Run, info: Mapping, segments: Sequence[Mapping], is_reference: 
     peaks = [g["peak_memory_mb"] for g in segments if g.get("peak_memory_mb")] + [s.get("peak_memory_mb") or 0]
     return {"set": run.set, "rung": run.rung, "dt": run.dt, "scheme": run.scheme, "ranks": run.ranks,
             "name": run.name, "is_reference": is_reference, "status": info.get("status"),
+            "solver_preset": info.get("solver_preset"),
             "message": (info.get("message") or "")[:300], "cells": info.get("cells"),
             "vertices": info.get("vertices"), "dofs": info.get("dofs"), "mesh": info.get("mesh"),
             "wall_time_s": round((s.get("wall_time_before_s") or 0.0) + (s.get("wall_time_s") or 0.0), 3),
@@ -959,8 +960,8 @@ def _f(v, fmt="{:.3f}") -> str:
 def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
     lines = [f"### Set{set_}", "", "| run | cells | Δt [s] | scheme | ranks | RMSE [%-pt] | max [%-pt] "
              "| RMSE at 5 s [%-pt] | RMSE, time-corrected reference [%-pt] | wall [s] | memory [MB] | steps | Newton | Krylov "
-             "| Newton rtol |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| Newton rtol | solver |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["set"] != set_:
             continue
@@ -968,13 +969,13 @@ def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
         tag = " (reference)" if r["is_reference"] else " (published)" if published else ""
         if r.get("status") != "completed":
             lines.append(f"| {r['name']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} "
-                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | | |")
+                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | | | |")
             continue
         lines.append(f"| {r['rung']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} | {r['ranks']} | "
                      f"{_f(r['rmse'])} | {_f(r['max_err'])} | {_f(r['rmse_at5'])} | {_f(r.get('rmse_time_corrected'))} | "
                      f"{_f(r['wall_time_s'], '{:.0f}')} | "
                      f"{_f(r.get('peak_memory_mb'), '{:.0f}')} | {r.get('steps')} | {r.get('newton_iterations')} | "
-                     f"{r.get('linear_iterations')} | {newton_rtol(r):g} |")
+                     f"{r.get('linear_iterations')} | {newton_rtol(r):g} | {r.get('solver_preset') or ''} |")
     return lines + [""]
 
 

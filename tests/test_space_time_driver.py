@@ -91,7 +91,7 @@ def test_budget_runs_what_fits_and_optionally_starts_the_last_one():
 def _fake_run(d, status, checkpoint_time=None, t_end=6.0):
     d.mkdir(parents=True)
     (d / "run.json").write_text(json.dumps({
-        "status": status, "cells": 200, "dofs": 999, "host": "h", "segments": [{}, {}],
+        "status": status, "cells": 200, "dofs": 999, "host": "h", "segments": [{}, {}], "solver_preset": "chord",
         "statistics": {"steps": 6, "wall_time_s": 3.0, "wall_time_before_s": 2.0, "peak_memory_mb": 150.0,
                        "newton_iterations": 20, "linear_iterations": 20}}))
     t = np.arange(0.0, t_end + 0.5, 1.0)
@@ -122,6 +122,7 @@ def test_states_resume_and_collect(tmp_path):
     assert rec["loop_s"] is None and rec["wall_time_s"] == 5.0
     assert rec["peak_memory_mb"] == 180.0 and rec["segments"] == 2
     assert rec["solver"] == {}                       # no scenario.toml in the fake run
+    assert rec["solver_preset"] == "chord"           # the preset the run used (auto resolved by its mesh)
     (st.run_dir(work, done) / "scenario.toml").write_text('[solver]\nrtol = 1e-07\npreset = "auto"\n')
     rec = st.collect(done, work, results, is_reference=False)
     assert rec["solver"] == {"rtol": 1e-7, "preset": "auto"} and st.newton_rtol(rec) == 1e-7
