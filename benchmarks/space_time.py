@@ -760,12 +760,12 @@ def cmd_run(runs: Sequence[Run], refs: set[Run], args) -> int:
     for r in runs:
         if state_of(r, work, results) == "collect":
             collect(r, work, results, r in refs)
+    states = {r: state_of(r, work, results) for r in runs}     # once: a resumable state checksums its checkpoint
     for r in runs:
-        if state_of(r, work, results) == "damaged":
+        if states[r] == "damaged":
             print(f"space_time: {r.folder}/{r.name}: left out: no good checkpoint in {run_dir(work, r)} "
                   f"({'; '.join(newest_good(run_dir(work, r)))}); move it away to start the run again", flush=True)
-    todo = [r for r in runs if state_of(r, work, results) in ("new", "resume")
-            or (args.retry_failed and state_of(r, work, results) == "failed")]
+    todo = [r for r in runs if states[r] in ("new", "resume") or (args.retry_failed and states[r] == "failed")]
     est = estimates(todo, args)
     todo = affordable(todo, refs, est, args.max_hours)
     with Stopper() as stopper:
