@@ -64,8 +64,10 @@ def bounding_box(domain) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) corners [m] of the (current) mesh, over all ranks."""
     x = domain.geometry.x
     comm = domain.comm
-    return (np.array(comm.allreduce(x.min(axis=0), op=MPI.MIN)),
-            np.array(comm.allreduce(x.max(axis=0), op=MPI.MAX)))
+    low, high = np.empty(x.shape[1]), np.empty(x.shape[1])   # buffers: the pickled allreduce of an
+    comm.Allreduce(np.ascontiguousarray(x.min(axis=0)), low, op=MPI.MIN)   # array raised on 2 ranks
+    comm.Allreduce(np.ascontiguousarray(x.max(axis=0)), high, op=MPI.MAX)
+    return low, high
 
 
 def evaluate_points(f, points: np.ndarray) -> np.ndarray | None:
