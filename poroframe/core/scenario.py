@@ -100,6 +100,13 @@ SOLVER = (
               choices=("basic", "bt", "l2")),
     Parameter("linear_solver", "-", "mumps", "direct solver for each Newton correction", str,
               choices=("mumps", "superlu_dist", "petsc")),
+    Parameter("geometry_iterations", "-", 0, "updated geometry: the most times a step is solved again "
+              "on the mesh of its own solution (each step's equilibrium on the configuration it ends in; "
+              "0: off, as published: the mesh of t_n, or under BDF2 the extrapolated one)", int, 0, 50),
+    Parameter("geometry_rtol", "-", 1e-2, "the geometry has converged when the mesh is within geometry_rtol "
+              "times the step's largest displacement increment of the solution's configuration (or within "
+              "1e-7 times the mesh's diagonal, below which the miss is the re-solves' own noise)",
+              float, 0.0, 1.0, open_minimum=True),
 )
 SOLVER_EXTRA = ("petsc",)
 OUTPUT = (

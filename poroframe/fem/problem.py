@@ -11,6 +11,7 @@ from typing import Any, Callable
 
 import numpy as np
 import ufl
+from mpi4py import MPI
 
 from poroframe import fem
 from poroframe.errors import PluginError, SolveError
@@ -20,6 +21,8 @@ from poroframe.core.phase import COMPONENTS, VECTOR
 from poroframe.fem import linear
 from poroframe.fem.solvers import BLOCK, JACOBIAN_LAG, REUSE, resolve
 from poroframe.core.state import State
+
+GEOMETRY_FLOOR = 1e-7   # the geometry is converged within this fraction of the mesh's diagonal, whatever the step
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,12 @@ class Problem:
         # the displacement whose configuration the mesh is in (BDF2 on an updated geometry)
         self._mesh_u = self.w_prev.x.array[self._mover[1]].copy() if self._mover is not None else None
         self._scale = np.zeros(self._n)   # largest norm of each field so far (error estimate)
+        solver = model.scenario.solver
+        self._geometry_iterations = solver["geometry_iterations"] if self._mover is not None else 0
+        self._geometry_rtol = solver["geometry_rtol"]
+        if self._geometry_iterations:   # below this the miss is the re-solves' own noise (measured ~4e-10 m on the phalanx)
+            low, high = fem.bounding_box(geometry.mesh)
+            self._geometry_floor = GEOMETRY_FLOOR * float(np.linalg.norm(high - low))
 
     # ------------------------------------------------------------------ building
     def _check_regions(self) -> None:
@@ -385,11 +394,45 @@ class Problem:
     def restore(self) -> None:
         """Undo a failed or rejected step: back to the last accepted state."""
         self.w.x.array[:] = self.w_prev.x.array
-        if self._mover is not None and self._weights is not None:
+        if self._mover is not None and (self._weights is not None or self._geometry_iterations):
             self._place_mesh(self.w_prev.x.array[self._mover[1]])
         self.solver.refresh()
 
     def solve(self, step: int, t: float):
+        """Solve the step; with ``[solver] geometry_iterations`` on an updated geometry, solve it
+        again on the mesh of its own solution until that mesh is within ``geometry_rtol`` of the
+        step's displacement increment (a fixed point: the step's equilibrium on the configuration
+        it ends in). Without it, a step is solved on the mesh of t_n (backward Euler) or the
+        extrapolated one (BDF2), and moving the mesh at acceptance leaves the next step an
+        equilibrium defect of the size of this step's motion whatever the next Δt (measured:
+        benchmarks/results/space_time_findings.md, 2026-12-21 third try)."""
+        result = self._solve_once(step, t)
+        if not self._geometry_iterations:
+            return result
+        dofs = self._mover[1]
+        for k in range(self._geometry_iterations + 1):
+            u = self.w.x.array[dofs]
+            miss, increment = self._max_norms(u - self._mesh_u, u - self.w_prev.x.array[dofs])
+            if miss <= self._geometry_rtol * increment or miss <= self._geometry_floor:
+                return result
+            if k == self._geometry_iterations:
+                raise SolveError(f"step {step}, t = {t:g} s: the geometry did not converge in "
+                                 f"{self._geometry_iterations} re-solves: the mesh is {miss:.3e} m from the "
+                                 f"solution's configuration, {miss / max(increment, 1e-300):.2e} times the "
+                                 f"step's displacement increment (geometry_rtol = {self._geometry_rtol:g})")
+            self._place_mesh(u.copy())
+            again = self._solve_once(step, t)
+            result = replace(again, iterations=result.iterations + again.iterations,
+                             linear_iterations=result.linear_iterations + again.linear_iterations,
+                             factorisations=result.factorisations + again.factorisations)
+        return result
+
+    def _max_norms(self, *arrays: np.ndarray) -> list[float]:
+        """The max norms over all ranks of arrays on the displacement dofs."""
+        local = [float(np.max(np.abs(a), initial=0.0)) for a in arrays]
+        return [self.comm.allreduce(v, op=MPI.MAX) for v in local]
+
+    def _solve_once(self, step: int, t: float):
         result = self.solver.solve()
         bad = self._non_finite_fields()
         if bad:
@@ -410,7 +453,7 @@ class Problem:
         for interpolate, scratch, target in self._updates:
             interpolate()
             target.x.array[:] = scratch.x.array
-        if self._mover is not None and self._weights is not None:
+        if self._mover is not None and (self._weights is not None or self._geometry_iterations):
             self._place_mesh(self.w.x.array[self._mover[1]])
         elif self._mover is not None:
             mover, dofs = self._mover

@@ -64,3 +64,46 @@ def test_a_stagnated_krylov_solve_fails_the_step_and_is_named():
         problem.solve(1, 0.5)
     assert problem.solver.stagnation.stopped >= 1
     problem.destroy()
+
+
+def _long_then_short(sets):
+    """The displacement change [m] (max norm) over a step of 0.01 s that follows one of 1 s (backward
+    Euler), on the column compressed by 30 % of E within the first second and then held."""
+    model, geometry, problem = build(['curves.load.points=[[0.0, 0.0], [1.0, 1500.0]]',
+                                      'curves.load.interpolation="linear"', 'solver.preset="direct"', *sets])
+    _, dofs = problem.field_function("u")
+    changes = []
+    for step, (t, dt) in enumerate([(1.0, 1.0), (1.01, 0.01)], start=1):
+        before = problem.w_prev.x.array[dofs].copy()
+        problem.set_time(t, dt)
+        problem.predict(dt, False)
+        problem.solve(step, t)
+        changes.append(float(np.max(np.abs(problem.w.x.array[dofs] - before))))
+        problem.accept()
+    problem.destroy()
+    return changes
+
+
+def test_an_updated_geometry_solved_on_its_own_configuration_has_no_jump_after_a_long_step():
+    """On an updated geometry a step solved on the mesh of t_n leaves, once the mesh is moved, an
+    equilibrium defect of the size of that step's motion: the next step, however short, jumps.
+    With ``solver.geometry_iterations`` each step is solved on the configuration it ends in, and a
+    short step changes the state by about what the same short step does on a fixed mesh."""
+    fixed = _long_then_short(['geometry.motion="fixed"'])
+    lagged = _long_then_short(['geometry.motion="updated"'])
+    iterated = _long_then_short(['geometry.motion="updated"', "solver.geometry_iterations=10"])
+    print(f"\nlong / short step changes [m]: fixed {fixed}, lagged {lagged}, iterated {iterated}")
+    assert lagged[1] > 5 * fixed[1]                     # the defect, measured, not assumed
+    assert 0.5 * fixed[1] < iterated[1] < 2 * fixed[1]
+    assert 0.5 * fixed[0] < iterated[0] < 2 * fixed[0]  # the same deformation (3.6 % strain)
+
+
+def test_a_geometry_that_does_not_converge_fails_the_step_and_says_so():
+    model, geometry, problem = build(['curves.load.points=[[0.0, 0.0], [1.0, 1500.0]]',
+                                      'curves.load.interpolation="linear"', 'geometry.motion="updated"',
+                                      "solver.geometry_iterations=1", "solver.geometry_rtol=1e-9"])
+    problem.set_time(1.0, 1.0)
+    problem.predict(1.0, False)
+    with pytest.raises(SolveError, match=r"step 1, t = 1 s: the geometry did not converge in 1 re-solves"):
+        problem.solve(1, 1.0)
+    problem.destroy()
