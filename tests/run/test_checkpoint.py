@@ -102,7 +102,8 @@ def test_a_damaged_checkpoint_falls_back_to_the_previous_good_one(tmp_path, unin
         data.write_bytes(bytes(raw))
     else:
         (newest / "checkpoint.json").write_text((newest / "checkpoint.json").read_text()[:100])
-    (out / "checkpoints" / ".partial-00000050").mkdir()       # a write cut off by the kill
+    # a write cut off by the kill (on a slow machine the kill can land in step 50's own write)
+    (out / "checkpoints" / ".partial-00000050").mkdir(exist_ok=True)
     r = resume(out)
     assert r.returncode == 0, r.stderr[-3000:]
     segment = info(out)["segments"][-1]
