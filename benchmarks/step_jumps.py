@@ -7,7 +7,7 @@ not where the long step ends on a point of a load curve of the run's ``scenario.
 loading's slope changes and a trend means nothing):
 the probe's change over the short step, against the change over the long step and against the
 long step's slope times the short step's length. A time integration without a jump gives the
-second ratio near 1 (the trend); the published updated geometry gave a median 4.7 (Set3 on L3,
+second ratio near 1 (the trend); the published updated geometry gave a median 4.9 (Set3 on L3,
 backward Euler, benchmarks/results/space_time_findings.md). Plain numpy: runs without the
 environment.
 """
