@@ -92,6 +92,9 @@ class Problem:
         if self._geometry_iterations:   # below this the miss is the re-solves' own noise (measured ~4e-10 m on the phalanx)
             low, high = fem.bounding_box(geometry.mesh)
             self._geometry_floor = GEOMETRY_FLOOR * float(np.linalg.norm(high - low))
+        # the mesh is placed at w's configuration (at acceptance, undone at a restore): multistep
+        # schemes and the geometry fixed point; else it is moved by each accepted step's increment
+        self._mesh_tracks_w = self._mover is not None and (self._weights is not None or bool(self._geometry_iterations))
 
     # ------------------------------------------------------------------ building
     def _check_regions(self) -> None:
@@ -394,7 +397,7 @@ class Problem:
     def restore(self) -> None:
         """Undo a failed or rejected step: back to the last accepted state."""
         self.w.x.array[:] = self.w_prev.x.array
-        if self._mover is not None and (self._weights is not None or self._geometry_iterations):
+        if self._mesh_tracks_w:
             self._place_mesh(self.w_prev.x.array[self._mover[1]])
         self.solver.refresh()
 
@@ -420,7 +423,7 @@ class Problem:
                                  f"{self._geometry_iterations} re-solves: the mesh is {miss:.3e} m from the "
                                  f"solution's configuration, {miss / max(increment, 1e-300):.2e} times the "
                                  f"step's displacement increment (geometry_rtol = {self._geometry_rtol:g})")
-            self._place_mesh(u.copy())
+            self._place_mesh(u)          # u: a copy already (fancy indexing)
             again = self._solve_once(step, t)
             result = replace(again, iterations=result.iterations + again.iterations,
                              linear_iterations=result.linear_iterations + again.linear_iterations,
@@ -429,8 +432,10 @@ class Problem:
 
     def _max_norms(self, *arrays: np.ndarray) -> list[float]:
         """The max norms over all ranks of arrays on the displacement dofs."""
-        local = [float(np.max(np.abs(a), initial=0.0)) for a in arrays]
-        return [self.comm.allreduce(v, op=MPI.MAX) for v in local]
+        local = np.array([np.max(np.abs(a), initial=0.0) for a in arrays])
+        total = np.empty_like(local)
+        self.comm.Allreduce(local, total, op=MPI.MAX)       # one reduction for all of them
+        return [float(v) for v in total]
 
     def _solve_once(self, step: int, t: float):
         result = self.solver.solve()
@@ -453,7 +458,7 @@ class Problem:
         for interpolate, scratch, target in self._updates:
             interpolate()
             target.x.array[:] = scratch.x.array
-        if self._mover is not None and (self._weights is not None or self._geometry_iterations):
+        if self._mesh_tracks_w:
             self._place_mesh(self.w.x.array[self._mover[1]])
         elif self._mover is not None:
             mover, dofs = self._mover
