@@ -965,8 +965,7 @@ def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
     for r in rows:
         if r["set"] != set_:
             continue
-        published = (r["rung"], r["dt"], r["scheme"]) == PUBLISHED_RUN
-        tag = " (reference)" if r["is_reference"] else " (published)" if published else ""
+        tag = " (reference)" if r["is_reference"] else " (published)" if published_runs([r]) else ""
         if r.get("status") != "completed":
             lines.append(f"| {r['name']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} "
                          f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | | | |")
@@ -1133,6 +1132,12 @@ def pareto_front(points: Sequence[tuple[float, float]]) -> list[tuple[float, flo
     return front
 
 
+def published_runs(rows: Sequence[dict]) -> list[dict]:
+    """The rows of the study's own configuration (PUBLISHED_RUN: its refined mesh, Δt = 1 s, backward
+    Euler), at any rank count: the ladder runs it on 2 ranks (its wall time is what that costs here)."""
+    return [r for r in rows if (r["rung"], r["dt"], r["scheme"]) == PUBLISHED_RUN]
+
+
 def plot_set(rows: Sequence[dict], set_: int, path: Path) -> None:
     import matplotlib
 
@@ -1159,10 +1164,9 @@ def plot_set(rows: Sequence[dict], set_: int, path: Path) -> None:
     front = pareto_front([(r["wall_time_s"], max(r["rmse"], 1e-3)) for r in mine])
     if front:
         ax.step(*zip(*front), where="post", color="grey", lw=0.8, label="Pareto front")
-    pub = [r for r in mine if (r["rung"], r["dt"], r["scheme"]) == PUBLISHED_RUN and r["ranks"] == 1]
-    for r in pub:
+    for r in published_runs(mine):
         ax.loglog(r["wall_time_s"], max(r["rmse"], 1e-3), "*", ms=16, color="k", mfc="none",
-                  label="published: refined, Δt 1 s, BE")
+                  label=f"published: refined, Δt 1 s, BE ({r['ranks']} rank{'s' if r['ranks'] > 1 else ''})")
     ax.axhline(TARGET_RMSE, color="grey", ls="--", lw=0.8)
     ax.set_xlabel("wall time [s]")
     ax.set_ylabel("RMSE of ldf_pct against the reference [%-points]")

@@ -237,6 +237,17 @@ def test_pareto_front():
     assert st.pareto_front(pts) == [(1.0, 3.0), (5.0, 2.0), (10.0, 1.0), (30.0, 0.1)]
 
 
+def test_the_published_configuration_is_found_at_any_rank_count():
+    # the ladder runs the study's configuration on 2 ranks; the plot's star once looked for 1 rank only
+    rows = [dict(rung=g, dt=d, scheme=sc, ranks=r) for g, d, sc, r in
+            [("refined", 1.0, "backward_euler", 2), ("refined", 1.0, "backward_euler", 1),
+             ("coarse", 1.0, "backward_euler", 2), ("refined", 2.0, "backward_euler", 2),
+             ("refined", 1.0, "bdf2@0.05", 2)]]
+    assert [r["ranks"] for r in st.published_runs(rows)] == [2, 1]
+    assert all(bool(st.published_runs([r])) == ((r["rung"], r["dt"], r["scheme"]) == st.PUBLISHED_RUN) for r in rows)
+    assert st.Run(1, *st.PUBLISHED_RUN, 2) in st.ladder([1])
+
+
 def test_coarser_refines_space_and_time_together_and_matches_half_resolution():
     ref = st.Run(1, "L8", 1.0, "bdf2@0.05", 2)
     assert st.coarser(ref, 3) == st.half_resolution(ref) == st.Run(1, "L5", 1.0, "bdf2@0.4")
