@@ -105,8 +105,12 @@ SOLVER = (
               "0: off, as published: the mesh of t_n, or under BDF2 the extrapolated one)", int, 0, 50),
     Parameter("geometry_rtol", "-", 1e-2, "the geometry has converged when the mesh is within geometry_rtol "
               "times the step's largest displacement increment of the solution's configuration (or within "
-              "1e-7 times the mesh's diagonal, below which the miss is the re-solves' own noise)",
-              float, 0.0, 1.0, open_minimum=True),
+              "geometry_atol)", float, 0.0, 1.0, open_minimum=True),
+    Parameter("geometry_atol", "m", 0.0, "the geometry has also converged when the mesh is within this "
+              "distance of the solution's configuration: the floor for steps that hardly move, below which "
+              "the miss is the re-solves' own noise (an iterative linear solver's on a fine mesh: about "
+              "1e-8 m on the phalanx's 237k-cell mesh, whose diagonal is about 16 mm); "
+              "0: 1e-7 times the mesh's diagonal", float, 0.0, None),
 )
 SOLVER_EXTRA = ("petsc",)
 OUTPUT = (

@@ -53,6 +53,23 @@ class Measures:
         return self.dx if region == DOMAIN else self.dx(self.regions[region].tag)
 
 
+def geometry_failure(step: int, t: float, misses: list[float], increment: float, rtol: float,
+                     floor: float) -> str:
+    """What a geometry fixed point that did not converge says: the miss [m] after each solve and, when
+    the last re-solve no longer halved it, that it has stalled (probably at the re-solves' own noise,
+    which a shorter step does not reduce) and which key sets the floor."""
+    last = misses[-1]
+    text = (f"step {step}, t = {t:g} s: the geometry did not converge in {len(misses) - 1} re-solves: the mesh is "
+            f"{last:.3e} m from the solution's configuration, {last / max(increment, 1e-300):.2e} times the step's "
+            f"displacement increment (geometry_rtol = {rtol:g}; floor {floor:.3g} m); misses [m] after each solve: "
+            + ", ".join(f"{m:.2e}" for m in misses))
+    if len(misses) >= 2 and last > 0.5 * misses[-2]:
+        text += (f"; the last re-solve did not halve the miss: the fixed point has stalled near {last:.1e} m, "
+                 "probably the re-solves' own noise, which a shorter step does not reduce: if that distance is "
+                 "negligible for the model, set [solver] geometry_atol above it")
+    return text
+
+
 class Problem:
     """Holds the DOLFINx objects of one run and advances them one step at a time."""
 
@@ -89,9 +106,9 @@ class Problem:
         solver = model.scenario.solver
         self._geometry_iterations = solver["geometry_iterations"] if self._mover is not None else 0
         self._geometry_rtol = solver["geometry_rtol"]
-        if self._geometry_iterations:   # below this the miss is the re-solves' own noise (measured ~4e-10 m on the phalanx)
-            low, high = fem.bounding_box(geometry.mesh)
-            self._geometry_floor = GEOMETRY_FLOOR * float(np.linalg.norm(high - low))
+        if self._geometry_iterations:   # below this the miss is the re-solves' own noise (~4e-10 m on the
+            low, high = fem.bounding_box(geometry.mesh)   # phalanx's L3 with LU, ~1e-8 m on L8 with fieldsplit)
+            self._geometry_floor = solver["geometry_atol"] or GEOMETRY_FLOOR * float(np.linalg.norm(high - low))
         # the mesh is placed at w's configuration (at acceptance, undone at a restore): multistep
         # schemes and the geometry fixed point; else it is moved by each accepted step's increment
         self._mesh_tracks_w = self._mover is not None and (self._weights is not None or bool(self._geometry_iterations))
@@ -413,16 +430,16 @@ class Problem:
         if not self._geometry_iterations:
             return result
         dofs = self._mover[1]
+        misses = []
         for k in range(self._geometry_iterations + 1):
             u = self.w.x.array[dofs]
             miss, increment = self._max_norms(u - self._mesh_u, u - self.w_prev.x.array[dofs])
+            misses.append(miss)
             if miss <= self._geometry_rtol * increment or miss <= self._geometry_floor:
                 return result
             if k == self._geometry_iterations:
-                raise SolveError(f"step {step}, t = {t:g} s: the geometry did not converge in "
-                                 f"{self._geometry_iterations} re-solves: the mesh is {miss:.3e} m from the "
-                                 f"solution's configuration, {miss / max(increment, 1e-300):.2e} times the "
-                                 f"step's displacement increment (geometry_rtol = {self._geometry_rtol:g})")
+                raise SolveError(geometry_failure(step, t, misses, increment, self._geometry_rtol,
+                                                  self._geometry_floor))
             self._place_mesh(u)          # u: a copy already (fancy indexing)
             again = self._solve_once(step, t)
             result = replace(again, iterations=result.iterations + again.iterations,

@@ -10,7 +10,7 @@ from poroframe.core import scenario as sc
 from poroframe.core.model import prepare
 from poroframe.core.plugin import load_registry
 from poroframe.errors import SolveError
-from poroframe.fem.problem import Problem
+from poroframe.fem.problem import Problem, geometry_failure
 from poroframe.run import petsc_options
 from tests.helpers import SCENARIOS
 
@@ -104,6 +104,31 @@ def test_a_geometry_that_does_not_converge_fails_the_step_and_says_so():
                                       "solver.geometry_iterations=1", "solver.geometry_rtol=1e-9"])
     problem.set_time(1.0, 1.0)
     problem.predict(1.0, False)
-    with pytest.raises(SolveError, match=r"step 1, t = 1 s: the geometry did not converge in 1 re-solves"):
+    with pytest.raises(SolveError, match=r"step 1, t = 1 s: the geometry did not converge in 1 re-solves.*"
+                       r"misses \[m\] after each solve: \S+, \S+$"):
         problem.solve(1, 1.0)
     problem.destroy()
+
+
+def test_geometry_atol_is_the_floor_below_which_the_geometry_has_converged():
+    sets = ['curves.load.points=[[0.0, 0.0], [1.0, 1500.0]]', 'curves.load.interpolation="linear"',
+            'geometry.motion="updated"', "solver.geometry_iterations=1", "solver.geometry_rtol=1e-9"]
+    misses = []
+    for atol in (1e-30, 1.0):     # metres: far below the re-solve's miss, far above the whole motion
+        model, geometry, problem = build([*sets, f"solver.geometry_atol={atol}"])
+        problem.set_time(1.0, 1.0)
+        problem.predict(1.0, False)
+        try:
+            problem.solve(1, 1.0)
+            misses.append(None)
+        except SolveError as e:
+            misses.append(str(e))
+        problem.destroy()
+    assert misses[0] is not None and "floor 1e-30 m" in misses[0] and misses[1] is None
+
+
+def test_the_geometry_failure_says_when_a_shorter_step_will_not_help():
+    contracting = geometry_failure(3, 2.5, [1e-6, 1e-7], 1e-5, 1e-3, 1e-9)
+    stagnating = geometry_failure(3, 2.5, [1e-6, 2e-8, 1.5e-8], 1e-6, 1e-3, 1e-9)
+    assert "2 re-solves" in stagnating and "1.50e-02 times" in stagnating and "1.00e-06, 2.00e-08, 1.50e-08" in stagnating
+    assert "geometry_atol" in stagnating and "geometry_atol" not in contracting
