@@ -109,7 +109,7 @@ SOLVER = (
     Parameter("geometry_atol", "m", 0.0, "the geometry has also converged when the mesh is within this "
               "distance of the solution's configuration: the floor for steps that hardly move, below which "
               "the miss is the re-solves' own noise (an iterative linear solver's on a fine mesh: about "
-              "1e-8 m on the phalanx's 237k-cell mesh, whose diagonal is about 16 mm); "
+              "1e-8 m on the phalanx's 237k-cell mesh, whose diagonal is 16.7 mm: a floor of 1.7e-9 m); "
               "0: 1e-7 times the mesh's diagonal", float, 0.0, None),
 )
 SOLVER_EXTRA = ("petsc",)
