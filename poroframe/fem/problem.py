@@ -106,9 +106,12 @@ class Problem:
         solver = model.scenario.solver
         self._geometry_iterations = solver["geometry_iterations"] if self._mover is not None else 0
         self._geometry_rtol = solver["geometry_rtol"]
-        if self._geometry_iterations:   # below this the miss is the re-solves' own noise (~4e-10 m on the
-            low, high = fem.bounding_box(geometry.mesh)   # phalanx's L3 with LU, ~1e-8 m on L8 with fieldsplit)
-            self._geometry_floor = solver["geometry_atol"] or GEOMETRY_FLOOR * float(np.linalg.norm(high - low))
+        # below the floor the miss is the re-solves' own noise (~4e-10 m on the phalanx's L3 with LU,
+        # ~1e-8 m on L8 with fieldsplit); the mesh's diagonal only when geometry_atol is not given
+        self._geometry_floor = solver["geometry_atol"]
+        if self._geometry_iterations and not self._geometry_floor:
+            low, high = fem.bounding_box(geometry.mesh)
+            self._geometry_floor = GEOMETRY_FLOOR * float(np.linalg.norm(high - low))
         # the mesh is placed at w's configuration (at acceptance, undone at a restore): multistep
         # schemes and the geometry fixed point; else it is moved by each accepted step's increment
         self._mesh_tracks_w = self._mover is not None and (self._weights is not None or bool(self._geometry_iterations))
