@@ -18,7 +18,10 @@ generated mesh with ``geometry.refinement = k`` and ``algorithm = "hxt"`` (sizes
 (1,733 cells, what the shipped scenarios run), ``coarse``/``refined``: the published meshes of
 data/meshes — with a fixed Δt and a scheme (``time.scheme``), or with probe-controlled steps
 (scheme ``bdf2@TOL``: BDF2 whose step is chosen by the ldf_pct probe's error estimate at tolerance TOL
-%-points, the step control of issue 17), on R ranks. The reference of each set is level 8 (236,803
+%-points, the step control of issue 17), on R ranks. A scheme ending in ``+fp`` (``bdf2@0.05+fp``)
+solves each step's geometry with the step (``solver.geometry_iterations = 5``) instead of lagging it
+at the step's start as the published scheme does (``geometry_iterations = 0``, set explicitly for
+every other scheme); the report's ``geometry`` column reads it from each run's recorded ``[solver]``. The reference of each set is level 8 (236,803
 cells) under probe control at 0.05 %-points (``--ref-level``, ``--ref-dt``, ``--ref-scheme``; on the
 largest of ``--ranks``; it is the ladder's own run when that is in the ladder, not a second one). Its
 convergence check is the run with half its resolution in space and time: 3 levels coarser (2× the
@@ -103,6 +106,10 @@ ADAPTIVE = "@"
 ADAPTIVE_DT_MAX = 10.0
 ADAPTIVE_STEPS = (257, 0.05)   # accepted steps at tolerance 0.05 over the full protocol (the refined mesh's
                                # Set1 reference, benchmarks/results/solver_protocol.md); steps ∝ TOL^(-1/3)
+# a scheme "…+fp": the step's geometry (updated motion) solved with the step by a fixed point of at most
+# FIXED_POINT_ITERATIONS re-solves (solver.geometry_iterations), instead of lagged at the step's start as
+# the published scheme does (benchmarks/results/geometry_fixed_point/README.md)
+FIXED_POINT, FIXED_POINT_ITERATIONS = "+fp", 5
 HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every Δt doubled = TOL × 8
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
 # (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
@@ -185,13 +192,28 @@ def rung_overrides(rung: str) -> list[str]:
     return sets + ([f"geometry.size_edge={RIM_EDGE_M:g}"] if rung.startswith("R") else [])
 
 
+def fixed_point(scheme: str) -> tuple[str, bool]:
+    """``"bdf2@0.05+fp"`` → ("bdf2@0.05", True): the scheme without the geometry suffix, and whether the
+    step's geometry is solved with it (FIXED_POINT) rather than lagged (the published scheme)."""
+    if scheme.endswith(FIXED_POINT):
+        return scheme[:-len(FIXED_POINT)], True
+    return scheme, False
+
+
+def with_tolerance(scheme: str, tol: float) -> str:
+    """The probe-controlled scheme like ``scheme`` (its time scheme, its geometry) at tolerance ``tol``."""
+    base = scheme_parts(scheme)[0]
+    return f"{base}{ADAPTIVE}{tol:g}" + (FIXED_POINT if fixed_point(scheme)[1] else "")
+
+
 def scheme_parts(scheme: str) -> tuple[str, float | None]:
     """``"bdf2"`` → ("bdf2", None); ``"bdf2@0.05"`` → ("bdf2", 0.05): the time scheme and the probe
-    tolerance [%-points] of an adaptive run."""
-    base, sep, tol = scheme.partition(ADAPTIVE)
+    tolerance [%-points] of an adaptive run (a FIXED_POINT suffix allowed, not part of either)."""
+    base, sep, tol = fixed_point(scheme)[0].partition(ADAPTIVE)
     if base not in SCHEMES or (sep and not tol):
         raise SystemExit(f"space_time: scheme {scheme!r}: allowed: {', '.join(SCHEMES)}, each optionally "
-                         f"with {ADAPTIVE}TOL (probe tolerance in %-points, e.g. bdf2{ADAPTIVE}0.05)")
+                         f"with {ADAPTIVE}TOL (probe tolerance in %-points, e.g. bdf2{ADAPTIVE}0.05) and then "
+                         f"{FIXED_POINT} (the geometry fixed point, e.g. bdf2{ADAPTIVE}0.05{FIXED_POINT})")
     if not tol:
         return base, None
     try:
@@ -204,9 +226,13 @@ def scheme_parts(scheme: str) -> tuple[str, float | None]:
 
 
 def scheme_overrides(scheme: str) -> list[str]:
-    """The ``--set`` options of a scheme: fixed Δt, or probe-controlled steps (``bdf2@TOL``)."""
+    """The ``--set`` options of a scheme: fixed Δt, or probe-controlled steps (``bdf2@TOL``); the
+    geometry lagged (``solver.geometry_iterations = 0``, the published scheme) or, with FIXED_POINT,
+    solved with the step (FIXED_POINT_ITERATIONS), set either way so that a change of the scenario's
+    default does not change what a name means."""
     base, tol = scheme_parts(scheme)
-    sets = [f'time.scheme="{base}"']
+    iterations = FIXED_POINT_ITERATIONS if fixed_point(scheme)[1] else 0
+    sets = [f'time.scheme="{base}"', f"solver.geometry_iterations={iterations}"]
     if tol is not None:
         sets += ["time.adaptive=true", 'time.predictor="linear"', 'time.error_probe="ldf_pct"',
                  f"time.probe_tolerance={tol:g}", f"time.dt_max={ADAPTIVE_DT_MAX:g}"]
@@ -227,11 +253,11 @@ def reference_of(set_: int, ref_level: int | str = REF_LEVEL, ref_dt: float = RE
 def half_resolution(run: Run) -> Run:
     """The run with half the resolution in space (3 refinement levels coarser: 2× the element sizes)
     and in time (2× Δt; under probe control the tolerance × HALF_TOLERANCE)."""
-    base, tol = scheme_parts(run.scheme)
+    tol = scheme_parts(run.scheme)[1]
     lvl = rung_level(run.rung)
     if tol is None:
         return Run(run.set, f"{run.rung[0]}{lvl - 3}", 2 * run.dt, run.scheme)
-    return Run(run.set, f"{run.rung[0]}{lvl - 3}", run.dt, f"{base}{ADAPTIVE}{tol * HALF_TOLERANCE:g}")
+    return Run(run.set, f"{run.rung[0]}{lvl - 3}", run.dt, with_tolerance(run.scheme, tol * HALF_TOLERANCE))
 
 
 def coarser(run: Run, levels: int) -> Run:
@@ -239,11 +265,11 @@ def coarser(run: Run, levels: int) -> Run:
     time: element sizes × 2^(levels/3), so every Δt × 2^(levels/3) and BDF2's tolerance (∝ Δt³) ×
     2^levels. ``coarser(run, 3) == half_resolution(run)``. The sequence L5@0.4, L6@0.2, L7@0.1,
     L8@0.05 refines space and time together, so that its differences give one observed order."""
-    base, tol = scheme_parts(run.scheme)
+    tol = scheme_parts(run.scheme)[1]
     lvl = rung_level(run.rung)
     if tol is None or lvl is None:
         raise ValueError(f"coarser: {run.name}: needs a generated rung and a probe-controlled scheme")
-    return Run(run.set, f"{run.rung[0]}{lvl - levels}", run.dt, f"{base}{ADAPTIVE}{tol * 2.0 ** levels:g}")
+    return Run(run.set, f"{run.rung[0]}{lvl - levels}", run.dt, with_tolerance(run.scheme, tol * 2.0 ** levels))
 
 
 def observed_order(d_a: float, d_b: float, r_a: float, r_b: float) -> float:
@@ -304,11 +330,15 @@ _GENERATED = tuple(f"L{k}" for k in range(7))
 # mostly fixed small steps on big meshes (L8 at Δt = 0.25 s: 3,420 steps of about 40 s). The ladder
 # keeps probe control on every rung to L5 (and L6 at the reference's tolerance), fixed steps on the
 # meshes where they are cheap, the study's own configurations, and the reference's checks
-# (``ladder``): 74 runs, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15).
+# (``ladder``): 74 runs per set, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15); 80 with
+# the fixed-point family (2026-12-21).
 LADDER = (
     Family((SHIPPED, *_GENERATED[:6], "coarse", "refined"), (1.0,), tuple(f"bdf2@{t:g}" for t in TOLERANCES),
            (2,), "probe-controlled BDF2 (issue 17's step control): the front's main family"),
     Family(("L6",), (1.0,), ("bdf2@0.05",), (2,), "one rung below the reference at its tolerance"),
+    Family(("L3", "R3", "L4", "R4", "coarse", "L5"), (1.0,), (f"bdf2@0.05{FIXED_POINT}",), (2,),
+           "the geometry fixed point at the reference's tolerance: the defaults' candidates (Set3's lagged "
+           "geometry stalls on fine meshes: benchmarks/results/set3_stall/README.md)"),
     Family((SHIPPED, *_GENERATED[:3]), (4.0, 2.0, 1.0), SCHEMES, (2,),
            "fixed steps: the shipped scheme (backward Euler) and BDF2, on the meshes where they are cheap"),
     Family(("coarse", PUBLISHED_RUN[0]), (PUBLISHED_RUN[1],), (PUBLISHED_RUN[2],), (2,),
@@ -326,7 +356,7 @@ def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequenc
     reference itself (``ref``: the reference of set 1, whose set is replaced; default
     ``reference_of(1, ranks=2)``), each once, in a stable order."""
     ref = ref or reference_of(1, ranks=2)
-    base, tol = scheme_parts(ref.scheme)
+    tol = scheme_parts(ref.scheme)[1]
     runs: list[Run] = []
     for s in sets:
         r = Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks)
@@ -334,7 +364,7 @@ def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequenc
             runs += fam.runs(s)
         if tol is not None and rung_level(ref.rung) is not None:
             runs += [Run(s, c.rung, c.dt, c.scheme, ref.ranks) for c in (coarser(r, k) for k in (1, 2, 3))]
-            runs += [Run(s, g, ref.dt, f"{base}{ADAPTIVE}{t:g}", ref.ranks)
+            runs += [Run(s, g, ref.dt, with_tolerance(ref.scheme, t), ref.ranks)
                      for g in TIME_CHECK_RUNGS for t in (tol, tol / HALF_TOLERANCE)]
         runs.append(r)
     return list(dict.fromkeys(runs))
@@ -630,6 +660,13 @@ def newton_rtol(record: Mapping) -> float:
     return float((record.get("solver") or {}).get("rtol", default))
 
 
+def geometry_label(record: Mapping) -> str:
+    """How a recorded run updated its geometry: "fixed point (N)" when its ``solver`` entry has
+    geometry_iterations = N > 0, else "lagged" (the published scheme; the scenario default so far)."""
+    n = int((record.get("solver") or {}).get("geometry_iterations", 0))
+    return f"fixed point ({n})" if n > 0 else "lagged"
+
+
 def loop_seconds(path: Path) -> float | None:
     """The time loop's wall time over all segments: the last ``wall_s`` of steps.csv."""
     try:
@@ -858,8 +895,8 @@ def one_rank_name(s: Mapping) -> str:
 def halved_step_rungs(probes: Mapping, set_: int, ref: Run) -> list[str]:
     """The generated rungs other than the reference's, coarsest first, run both at the reference's
     probe tolerance and at 1/8 of it (the steps halved)."""
-    base, tol = scheme_parts(ref.scheme)
-    fine = f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}"
+    tol = scheme_parts(ref.scheme)[1]
+    fine = with_tolerance(ref.scheme, tol / HALF_TOLERANCE)
     rungs = sorted({k[1].split("_")[0] for k in probes if k[0] == set_ and k[1][:1] == "L"}, key=rung_level)
     return [g for g in rungs if g != ref.rung and (set_, Run(set_, g, ref.dt, fine).name) in probes
             and (set_, Run(set_, g, ref.dt, ref.scheme).name) in probes]
@@ -868,8 +905,8 @@ def halved_step_rungs(probes: Mapping, set_: int, ref: Run) -> list[str]:
 def step_change(probes: Mapping, set_: int, ref: Run, rung: str, times=None) -> dict[str, np.ndarray]:
     """ldf_pct of ``rung`` at 1/8 of the reference's tolerance minus at its tolerance, both linearly
     interpolated onto ``times`` (default: the first's output times)."""
-    base, tol = scheme_parts(ref.scheme)
-    f = probes[set_, Run(set_, rung, ref.dt, f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}").name]
+    tol = scheme_parts(ref.scheme)[1]
+    f = probes[set_, Run(set_, rung, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE)).name]
     c = probes[set_, Run(set_, rung, ref.dt, ref.scheme).name]
     t = np.asarray(f["time"] if times is None else times)
     return {"time": t, "ldf_pct": np.interp(t, f["time"], f["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])}
@@ -960,21 +997,21 @@ def _f(v, fmt="{:.3f}") -> str:
 def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
     lines = [f"### Set{set_}", "", "| run | cells | Δt [s] | scheme | ranks | RMSE [%-pt] | max [%-pt] "
              "| RMSE at 5 s [%-pt] | RMSE, time-corrected reference [%-pt] | wall [s] | memory [MB] | steps | Newton | Krylov "
-             "| Newton rtol | solver |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| Newton rtol | solver | geometry |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["set"] != set_:
             continue
         tag = " (reference)" if r["is_reference"] else " (published)" if published_runs([r]) else ""
         if r.get("status") != "completed":
             lines.append(f"| {r['name']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} "
-                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | | | |")
+                         f"| {r['ranks']} | {r.get('status')}: {r.get('message', '')[:80]} | | | | | | | | | | | |")
             continue
         lines.append(f"| {r['rung']}{tag} | {_f(r.get('cells'), '{}')} | {r['dt']:g} | {r['scheme']} | {r['ranks']} | "
                      f"{_f(r['rmse'])} | {_f(r['max_err'])} | {_f(r['rmse_at5'])} | {_f(r.get('rmse_time_corrected'))} | "
                      f"{_f(r['wall_time_s'], '{:.0f}')} | "
                      f"{_f(r.get('peak_memory_mb'), '{:.0f}')} | {r.get('steps')} | {r.get('newton_iterations')} | "
-                     f"{r.get('linear_iterations')} | {newton_rtol(r):g} | {r.get('solver_preset') or ''} |")
+                     f"{r.get('linear_iterations')} | {newton_rtol(r):g} | {r.get('solver_preset') or ''} | {geometry_label(r)} |")
     return lines + [""]
 
 
@@ -989,6 +1026,7 @@ def mesh_md(table: Sequence[dict]) -> list[str]:
 
 
 def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, converged, source: str) -> str:
+    geo = {r["set"]: geometry_label(r) for r in rows if r.get("is_reference")}
     out = ["# Space–time convergence of the phalanx (issue 18)", "",
            "Generated by `bin/fenicsx python3 -m benchmarks.space_time report` from "
            f"{source}/ (see the module docstring for the plan and the metrics).", "",
@@ -999,8 +1037,11 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
            "renormalised by its value at 5 s linearly interpolated in time (the shift of the normalisation "
            "removed). 'Time-corrected reference': the reference plus the change that halving the steps makes "
            "on the finest rung run at both tolerances (see 'Reference convergence' for how much that change "
-           "depends on the mesh). "
-           "Reference: " + ", ".join(f"Set{s}: {r.name}" + (f" (**partial: not completed, up to t = {partial[s]:.0f} s; "
+           "depends on the mesh). 'geometry': how the run updated the mesh in a step (motion = \"updated\"): "
+           "'lagged', at the step's start (the published scheme), or 'fixed point (N)', solved with the step "
+           f"by at most N re-solves (scheme suffix {FIXED_POINT}; from the run's recorded [solver] table). "
+           "Reference: " + ", ".join(f"Set{s}: {r.name}" + (f" (geometry {geo[s]})" if s in geo else "")
+                                     + (f" (**partial: not completed, up to t = {partial[s]:.0f} s; "
                                                              "every error of this set is over t ≤ that only**)"
                                                              if s in partial else "")
                                      for s, r in sorted(refs.items())) + ". Wall times: "
@@ -1080,7 +1121,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
     (triangle inequality)."""
     lines = []
     for s, ref in sorted(refs.items()):
-        base, tol = scheme_parts(ref.scheme)
+        tol = scheme_parts(ref.scheme)[1]
         lvl = rung_level(ref.rung)
         if tol is None or lvl is None or (s, ref.name) not in probes:
             continue
@@ -1100,7 +1141,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
                          f"{change_space:.3f} %-points RMS")
         elif space:
             lines.append("  - the observed order needs a second coarser rung at the same tolerance")
-        fine = f"{base}{ADAPTIVE}{tol / HALF_TOLERANCE:g}"
+        fine = with_tolerance(ref.scheme, tol / HALF_TOLERANCE)
         pairs = [(g, errors_against(probes[s, Run(s, g, ref.dt, fine).name], probes[s, Run(s, g, ref.dt, ref.scheme).name])[0])
                  for g in halved_step_rungs(probes, s, ref)]
         change_time = pairs[-1][1] if pairs else math.nan          # on the finest such rung

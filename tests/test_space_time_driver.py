@@ -44,6 +44,27 @@ def test_probe_controlled_schemes_their_overrides_steps_and_half_resolution():
         st.parser().parse_args(["plan", "--schemes", "rk4"])
 
 
+def test_the_geometry_fixed_point_is_a_scheme_suffix_kept_by_every_derived_run():
+    assert st.scheme_parts("bdf2@0.05+fp") == ("bdf2", 0.05) and st.scheme_parts("bdf2+fp") == ("bdf2", None)
+    assert st.fixed_point("bdf2@0.05+fp") == ("bdf2@0.05", True) and st.fixed_point("bdf2@0.05") == ("bdf2@0.05", False)
+    for bad in ("bdf2@+fp", "bdf2+f", "fp"):
+        with pytest.raises(SystemExit, match="scheme"):
+            st.scheme_parts(bad)
+    fp, lag = st.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2), st.Run(3, "L8", 1.0, "bdf2@0.05", 2)
+    assert fp.name == "L8_1_bdf2@0.05+fp_r2" != lag.name
+    assert "solver.geometry_iterations=5" in st.run_overrides(fp, 10)
+    assert "solver.geometry_iterations=0" in st.run_overrides(lag, 10)       # explicit: a default change
+    assert "solver.geometry_iterations=0" in st.run_overrides(st.Run(1, "L0", 1.0, "backward_euler"), 10)
+    assert st.half_resolution(fp) == st.Run(3, "L5", 1.0, "bdf2@0.4+fp")
+    assert st.coarser(fp, 1).scheme == "bdf2@0.1+fp" and st.coarser(lag, 1).scheme == "bdf2@0.1"
+    assert st.with_tolerance("bdf2@0.05+fp", 0.00625) == "bdf2@0.00625+fp"
+    assert st.Run(3, "L4", 1.0, "bdf2@0.05+fp", 2) in st.ladder([3])           # the defaults' candidates
+    assert st.geometry_label({"solver": {"geometry_iterations": 5}}) == "fixed point (5)"
+    assert st.geometry_label({"solver": {}}) == st.geometry_label({}) == "lagged"
+    args = st.parser().parse_args(["plan", "--schemes", "bdf2@0.05+fp"])
+    assert args.schemes == ["bdf2@0.05+fp"]
+
+
 def test_names_rungs_and_overrides():
     assert st.Run(1, "L-3", 0.5, "bdf2").name == "L-3_0.5_bdf2"
     assert st.Run(1, "refined", 1.0, "backward_euler", 2).name == "refined_1_backward_euler_r2"
@@ -447,8 +468,10 @@ def test_selection_filters_the_ladder_or_builds_the_grid():
     assert ranks == st.REF_RANKS
     assert {r.name for r in runs} == {"L3_1_bdf2@0.05_r2", "L5_1_bdf2@0.05_r2", "L8_1_bdf2@0.05_r2",
                                       "L3_1_bdf2@0.05"}            # L3 is in the 1-rank family too
-    runs, _ = sel("--sets", "1", "--levels", "R3")                 # not in the ladder: only the reference
+    runs, _ = sel("--sets", "1", "--levels", "R5")                 # not in the ladder: only the reference
     assert [r.name for r in runs] == ["L8_1_bdf2@0.05_r2"]
+    runs, _ = sel("--sets", "1", "--levels", "R3")                 # only in the fixed-point family
+    assert {r.name for r in runs} == {"R3_1_bdf2@0.05+fp_r2", "L8_1_bdf2@0.05_r2"}
     runs, ranks = sel("--grid", "--sets", "1", "--levels", "R3", "--dt", "1", "--schemes", "bdf2@0.05",
                       "--ranks", "2")
     assert ranks == 2 and {r.name for r in runs} == {"R3_1_bdf2@0.05_r2", "L8_1_bdf2@0.05_r2"}
