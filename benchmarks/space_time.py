@@ -21,8 +21,10 @@ data/meshes — with a fixed Δt and a scheme (``time.scheme``), or with probe-c
 %-points, the step control of issue 17), on R ranks. A scheme ending in ``+fp`` (``bdf2@0.05+fp``)
 solves each step's geometry with the step (``solver.geometry_iterations = 5``) instead of lagging it
 at the step's start as the published scheme does (``geometry_iterations = 0``, set explicitly for
-every other scheme); the report's ``geometry`` column reads it from each run's recorded ``[solver]``. The reference of each set is level 8 (236,803
-cells) under probe control at 0.05 %-points (``--ref-level``, ``--ref-dt``, ``--ref-scheme``; on the
+every other scheme); the report's ``geometry`` column reads it from each run's recorded ``[solver]``.
+The reference of each set is level 8 (236,803 cells) under probe control at 0.05 %-points, Set3's
+with the geometry fixed point (``REF_SCHEMES``: its lagged steps stalled on fine meshes), and the
+reference's checks in its scheme (``--ref-level``, ``--ref-dt``, ``--ref-scheme``; on the
 largest of ``--ranks``; it is the ladder's own run when that is in the ladder, not a second one). Its
 convergence check is the run with half its resolution in space and time: 3 levels coarser (2× the
 element sizes) and 2× every Δt — for a controlled run the tolerance × 8, BDF2's local error growing as
@@ -114,6 +116,9 @@ HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every �
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
 # (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
 REF_LEVEL, REF_DT, REF_SCHEME = 8, 1.0, "bdf2@0.05"
+# Set3's reference with the geometry fixed point: with the lagged geometry its steps stalled on the fine
+# meshes after the load's first rise (benchmarks/results/set3_stall/README.md); Sets 1 and 2 ran lagged
+REF_SCHEMES = {3: REF_SCHEME + FIXED_POINT}
 REF_RANKS = 2                  # the default ladder's reference (and its checks) on 2 ranks
 PUBLISHED_RUN = ("refined", 1.0, "backward_euler")      # the study's configuration
 STUDY_RUNGS = {"coarse": 5.5, "refined": 2.2, "L7": 0.5}  # the paper's RMSE [%] of its 25k, 44k, 125k
@@ -246,8 +251,10 @@ def run_overrides(run: Run, checkpoint_steps: int) -> list[str]:
 
 
 def reference_of(set_: int, ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, ranks: int = 1,
-                 ref_scheme: str = REF_SCHEME) -> Run:
-    return Run(set_, rung_name(ref_level), float(ref_dt), ref_scheme, ranks)
+                 ref_scheme: str | None = None) -> Run:
+    """The reference of a set; its scheme ``ref_scheme``, by default the set's (REF_SCHEMES, else
+    REF_SCHEME)."""
+    return Run(set_, rung_name(ref_level), float(ref_dt), ref_scheme or REF_SCHEMES.get(set_, REF_SCHEME), ranks)
 
 
 def half_resolution(run: Run) -> Run:
@@ -301,7 +308,7 @@ def richardson_error(d_a: float, r_a: float, p: float) -> float:
 def plan(sets: Iterable[int] = SETS, rungs: Iterable[int | str] = (*LEVELS, *PUBLISHED),
          dts: Iterable[float] = DTS, schemes: Iterable[str] = SCHEMES, ranks: Iterable[int] = (1,),
          ref_level: int | str = REF_LEVEL, ref_dt: float = REF_DT, only_reference: bool = False,
-         ref_scheme: str = REF_SCHEME) -> list[Run]:
+         ref_scheme: str | None = None) -> list[Run]:
     """The ladder and one reference per set (on the largest of ``ranks``), each once, in a stable order."""
     runs = [] if only_reference else [
         Run(s, rung_name(g), float(d), sc, r)
@@ -352,19 +359,19 @@ TIME_CHECK_RUNGS = ("L3", "L5")       # run at the reference's tolerance and at 
 def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequence[Family] = LADDER) -> list[Run]:
     """The default plan: the families of ``LADDER`` for each set, the reference's checks — the runs
     1–3 levels coarser in space and time (``coarser``; 3 levels: its half resolution) and the
-    time check (``TIME_CHECK_RUNGS`` at its tolerance and at 1/HALF_TOLERANCE of it) — and the
-    reference itself (``ref``: the reference of set 1, whose set is replaced; default
-    ``reference_of(1, ranks=2)``), each once, in a stable order."""
-    ref = ref or reference_of(1, ranks=2)
-    tol = scheme_parts(ref.scheme)[1]
+    time check (``TIME_CHECK_RUNGS`` at its tolerance and at 1/HALF_TOLERANCE of it), in the
+    reference's scheme — and the reference itself, each once, in a stable order. The reference:
+    ``ref`` for every set (its set replaced), by default each set's own (``reference_of(s,
+    ranks=REF_RANKS)``: Set3's with the geometry fixed point)."""
     runs: list[Run] = []
     for s in sets:
-        r = Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks)
+        r = reference_of(s, ranks=REF_RANKS) if ref is None else Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks)
+        tol = scheme_parts(r.scheme)[1]
         for fam in families:
             runs += fam.runs(s)
-        if tol is not None and rung_level(ref.rung) is not None:
-            runs += [Run(s, c.rung, c.dt, c.scheme, ref.ranks) for c in (coarser(r, k) for k in (1, 2, 3))]
-            runs += [Run(s, g, ref.dt, with_tolerance(ref.scheme, t), ref.ranks)
+        if tol is not None and rung_level(r.rung) is not None:
+            runs += [Run(s, c.rung, c.dt, c.scheme, r.ranks) for c in (coarser(r, k) for k in (1, 2, 3))]
+            runs += [Run(s, g, r.dt, with_tolerance(r.scheme, t), r.ranks)
                      for g in TIME_CHECK_RUNGS for t in (tol, tol / HALF_TOLERANCE)]
         runs.append(r)
     return list(dict.fromkeys(runs))
@@ -1272,7 +1279,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--ranks", type=int, nargs="+", default=None)
     p.add_argument("--ref-level", default=str(REF_LEVEL), help="the reference's rung (default L8)")
     p.add_argument("--ref-dt", type=float, default=REF_DT, help="the reference's Δt (its first Δt if adaptive)")
-    p.add_argument("--ref-scheme", type=_scheme, default=REF_SCHEME)
+    p.add_argument("--ref-scheme", type=_scheme, default=None,
+                   help=f"the references' scheme (default: each set's, {REF_SCHEME} or REF_SCHEMES: "
+                   + ", ".join(f"Set{k} {v}" for k, v in REF_SCHEMES.items()) + ")")
     p.add_argument("--only-reference", action="store_true", help="only the references of the sets")
     p.add_argument("--without-reference", action="store_true", help="the selected runs without the "
                    "references (which a run selection otherwise includes)")
@@ -1304,11 +1313,11 @@ def selection(args) -> tuple[list[Run], int]:
                     args.schemes or SCHEMES, ranks, args.ref_level, args.ref_dt, args.only_reference,
                     args.ref_scheme), max(ranks)
     ref_ranks = REF_RANKS
-    ref = reference_of(1, args.ref_level, args.ref_dt, ref_ranks, args.ref_scheme)
+    by_set = {s: reference_of(s, args.ref_level, args.ref_dt, ref_ranks, args.ref_scheme) for s in args.sets}
     if args.only_reference:
-        return [Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks) for s in args.sets], ref_ranks
-    runs = ladder(args.sets, ref)
-    refs = {Run(s, ref.rung, ref.dt, ref.scheme, ref.ranks) for s in args.sets}
+        return list(by_set.values()), ref_ranks
+    runs = list(dict.fromkeys(r for s in args.sets for r in ladder([s], by_set[s])))
+    refs = set(by_set.values())
     chosen = set(select(runs, rungs=args.levels, dts=args.dt, schemes=args.schemes, ranks=args.ranks))
     return [r for r in runs if r in chosen or r in refs], ref_ranks      # the references whatever the filters
 

@@ -19,7 +19,8 @@ def test_plan_holds_the_ladder_and_one_reference_per_set_once():
     assert {st.reference_of(s) for s in st.SETS} <= set(runs)
     extra = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=9, ref_dt=0.125, ref_scheme="bdf2")
     assert extra == [st.Run(1, "L0", 1.0, "bdf2"), st.Run(1, "L9", 0.125, "bdf2")]
-    assert st.plan(sets=[3], only_reference=True) == [st.Run(3, "L8", 1.0, "bdf2@0.05")]
+    assert st.plan(sets=[3], only_reference=True) == [st.Run(3, "L8", 1.0, "bdf2@0.05+fp")]   # REF_SCHEMES
+    assert st.plan(sets=[3], only_reference=True, ref_scheme="bdf2@0.1") == [st.Run(3, "L8", 1.0, "bdf2@0.1")]
     same = st.plan(sets=[1], rungs=[8], dts=[1], schemes=["bdf2@0.05"])   # the ladder's own run
     assert same == [st.Run(1, "L8", 1.0, "bdf2@0.05")]
 
@@ -39,7 +40,7 @@ def test_probe_controlled_schemes_their_overrides_steps_and_half_resolution():
     assert st.half_resolution(st.Run(1, "L8", 1.0, "bdf2@0.05", 2)) == st.Run(1, "L5", 1.0, "bdf2@0.4")
     assert st.half_resolution(st.Run(1, "L8", 0.25, "bdf2")) == st.Run(1, "L5", 0.5, "bdf2")
     args = st.parser().parse_args(["plan", "--schemes", "bdf2@0.2", "backward_euler"])
-    assert args.schemes == ["bdf2@0.2", "backward_euler"] and args.ref_scheme == "bdf2@0.05"
+    assert args.schemes == ["bdf2@0.2", "backward_euler"] and args.ref_scheme is None
     with pytest.raises(SystemExit):
         st.parser().parse_args(["plan", "--schemes", "rk4"])
 
@@ -435,6 +436,10 @@ def test_a_resumed_run_gets_only_the_solver_and_checkpoint_overrides(tmp_path):
 
 
 def test_the_default_ladder_holds_its_families_the_checks_and_the_reference_once():
+    three = st.ladder(sets=[3])                  # Set3's reference and its checks in its scheme
+    assert three[-1] == st.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2)
+    assert {st.Run(3, "L5", 1.0, "bdf2@0.4+fp", 2), st.Run(3, "L3", 1.0, "bdf2@0.00625+fp", 2)} <= set(three)
+    assert st.Run(3, "L8", 1.0, "bdf2@0.05", 2) not in three
     runs = st.ladder(sets=[1, 2])
     assert len(set(runs)) == len(runs)
     ref = st.Run(2, "L8", 1.0, "bdf2@0.05", 2)
@@ -477,6 +482,10 @@ def test_selection_filters_the_ladder_or_builds_the_grid():
     assert ranks == 2 and {r.name for r in runs} == {"R3_1_bdf2@0.05_r2", "L8_1_bdf2@0.05_r2"}
     assert sel("--grid")[0] == st.plan()
     runs, _ = sel("--sets", "3", "--only-reference")
-    assert runs == [st.Run(3, "L8", 1.0, "bdf2@0.05", 2)]
+    assert runs == [st.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2)]
+    runs, _ = sel("--sets", "1", "3", "--only-reference", "--ref-scheme", "bdf2@0.1")
+    assert runs == [st.Run(1, "L8", 1.0, "bdf2@0.1", 2), st.Run(3, "L8", 1.0, "bdf2@0.1", 2)]
+    runs, _ = sel("--sets", "3", "--levels", "3", "--schemes", "bdf2@0.00625+fp")   # Set3's time check
+    assert {r.name for r in runs} == {"L3_1_bdf2@0.00625+fp_r2", "L8_1_bdf2@0.05+fp_r2"}
     runs, _ = sel("--sets", "1", "--ranks", "1", "--levels", "shipped")
     assert {r.name for r in runs} == {"shipped_1_bdf2@0.05", "shipped_1_backward_euler", "L8_1_bdf2@0.05_r2"}
