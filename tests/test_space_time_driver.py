@@ -489,3 +489,21 @@ def test_selection_filters_the_ladder_or_builds_the_grid():
     assert {r.name for r in runs} == {"L3_1_bdf2@0.00625+fp_r2", "L8_1_bdf2@0.05+fp_r2"}
     runs, _ = sel("--sets", "1", "--ranks", "1", "--levels", "shipped")
     assert {r.name for r in runs} == {"shipped_1_bdf2@0.05", "shipped_1_backward_euler", "L8_1_bdf2@0.05_r2"}
+
+
+def test_the_ladder_table_says_how_each_run_moved_its_geometry():
+    def row(scheme, solver, ref=False):
+        return {"set": 3, "rung": "L3", "dt": 1.0, "scheme": scheme, "ranks": 2, "status": "completed",
+                "is_reference": ref, "cells": 8803, "rmse": 1.0, "max_err": 2.0, "rmse_at5": 1.0,
+                "wall_time_s": 100.0, "peak_memory_mb": 1000.0, "steps": 300, "newton_iterations": 900,
+                "linear_iterations": 900, "solver_preset": "chord", "solver": solver}
+
+    rows = [row("bdf2@0.05", {"rtol": 1e-7}), row("bdf2@0.05+fp", {"geometry_iterations": 5})]
+    lines = st.ladder_md(rows, 3)
+    assert lines[2].rstrip().endswith("| geometry |")
+    assert lines[4].endswith("| lagged |") and lines[5].endswith("| fixed point (5) |")
+    assert all(x.count("|") == lines[2].count("|") for x in lines[2:6])
+    ref = st.reference_of(3, ranks=2)
+    md = st.report_md([row(ref.scheme, {"geometry_iterations": 5}, ref=True)], [], {3: ref}, None, [], [], [],
+                      {}, [], "results")
+    assert f"Set3: {ref.name} (geometry fixed point (5))" in md
