@@ -36,9 +36,19 @@ class PluginError(PoroframeError):
 
 
 class SolveError(PoroframeError):
-    """A run that cannot continue: says what failed and where (step, time, field). Exit 1."""
+    """A run that cannot continue: says what failed and where (step, time, field). Exit 1.
+
+    ``retry``: whether a shorter time step may cure it (False: the time loop stops at once).
+    """
 
     exit_code = 1
+
+    def __init__(self, message: str, retry: bool = True):
+        self.retry = retry
+        super().__init__(message)
+
+    def __reduce__(self):
+        return type(self), (str(self), self.retry)
 
 
 class RunStopped(PoroframeError):

@@ -9,6 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any, Callable
 
+import logging
+
 import numpy as np
 import ufl
 from mpi4py import MPI
@@ -23,6 +25,9 @@ from poroframe.fem.solvers import BLOCK, JACOBIAN_LAG, REUSE, resolve
 from poroframe.core.state import State
 
 GEOMETRY_FLOOR = 1e-7   # the geometry is converged within this fraction of the mesh's diagonal, whatever the step
+GEOMETRY_STALL = 4.0    # a miss that a re-solve no longer halves is accepted within this factor of the floor
+
+log = logging.getLogger("poroframe")
 
 
 @dataclass(frozen=True)
@@ -53,20 +58,51 @@ class Measures:
         return self.dx if region == DOMAIN else self.dx(self.regions[region].tag)
 
 
+def stalled(misses: list[float]) -> bool:
+    """Whether the last re-solve of a geometry fixed point failed to halve the miss [m]."""
+    return len(misses) >= 2 and misses[-1] > 0.5 * misses[-2]
+
+
+def geometry_verdict(misses: list[float], increment: float, rtol: float, floor: float) -> str:
+    """What a geometry fixed point does after a solve whose misses [m] (distance of the mesh from the
+    solution's configuration, after each solve) are ``misses``: ``"converged"`` (within ``rtol`` of
+    the step's displacement increment [m], or within the floor [m]); ``"stalled"``: accepted, the
+    last re-solve no longer halved a miss within GEOMETRY_STALL times the floor, so it is the
+    re-solves' own noise, which neither more re-solves nor a shorter step reduce (measured on the
+    phalanx R3, Set3 at t = 394 s: misses at 1.7-2.0e-9 m against a floor of 1.67e-9 m for Δt from
+    0.13 s down to 1 ms); ``"again"``: not converged, re-solve if allowed."""
+    last = misses[-1]
+    if last <= rtol * increment or last <= floor:
+        return "converged"
+    if stalled(misses) and last <= GEOMETRY_STALL * floor:
+        return "stalled"
+    return "again"
+
+
+def shorter_step_may_help(misses: list[float], previous_stall: float | None) -> bool:
+    """After the last re-solve allowed: False when the fixed point stalled at a miss [m] that is not
+    half of ``previous_stall``, the miss at which the attempt at the same step with a longer Δt stalled
+    (None: it did not, or there was none): a still shorter step would not help either."""
+    return not (stalled(misses) and previous_stall is not None and misses[-1] > 0.5 * previous_stall)
+
+
 def geometry_failure(step: int, t: float, misses: list[float], increment: float, rtol: float,
-                     floor: float) -> str:
+                     floor: float, previous_stall: float | None = None) -> str:
     """What a geometry fixed point that did not converge says: the miss [m] after each solve and, when
     the last re-solve no longer halved it, that it has stalled (probably at the re-solves' own noise,
-    which a shorter step does not reduce) and which key sets the floor."""
+    which a shorter step does not reduce) and which key sets the floor; with ``previous_stall`` [m],
+    the miss at which the attempt with the longer step stalled."""
     last = misses[-1]
     text = (f"step {step}, t = {t:g} s: the geometry did not converge in {len(misses) - 1} re-solves: the mesh is "
             f"{last:.3e} m from the solution's configuration, {last / max(increment, 1e-300):.2e} times the step's "
-            f"displacement increment (geometry_rtol = {rtol:g}; floor {floor:.3g} m); misses [m] after each solve: "
-            + ", ".join(f"{m:.2e}" for m in misses))
-    if len(misses) >= 2 and last > 0.5 * misses[-2]:
+            f"displacement increment (geometry_rtol = {rtol:g}; floor {floor:.3g} m, stalls accepted up to "
+            f"{GEOMETRY_STALL:g} times it); misses [m] after each solve: " + ", ".join(f"{m:.2e}" for m in misses))
+    if stalled(misses):
         text += (f"; the last re-solve did not halve the miss: the fixed point has stalled near {last:.1e} m, "
-                 "probably the re-solves' own noise, which a shorter step does not reduce: if that distance is "
-                 "negligible for the model, set [solver] geometry_atol above it")
+                 "probably the re-solves' own noise, which a shorter step does not reduce")
+        if previous_stall is not None:
+            text += f" (the attempt with the longer step stalled at {previous_stall:.1e} m)"
+        text += ": if that distance is negligible for the model, set [solver] geometry_atol above it"
     return text
 
 
@@ -106,6 +142,7 @@ class Problem:
         solver = model.scenario.solver
         self._geometry_iterations = solver["geometry_iterations"] if self._mover is not None else 0
         self._geometry_rtol = solver["geometry_rtol"]
+        self._geometry_stall: tuple[int, float | None] = (0, None)   # (step, miss [m]) of the last stalled failure
         # below the floor the miss is the re-solves' own noise (~4e-10 m on the phalanx's L3 with LU,
         # ~1e-8 m on L8 with fieldsplit); the mesh's diagonal only when geometry_atol is not given
         self._geometry_floor = solver["geometry_atol"]
@@ -434,15 +471,23 @@ class Problem:
             return result
         dofs = self._mover[1]
         misses = []
+        previous_stall = self._geometry_stall[1] if self._geometry_stall[0] == step else None
         for k in range(self._geometry_iterations + 1):
             u = self.w.x.array[dofs]
             miss, increment = self._max_norms(u - self._mesh_u, u - self.w_prev.x.array[dofs])
             misses.append(miss)
-            if miss <= self._geometry_rtol * increment or miss <= self._geometry_floor:
+            verdict = geometry_verdict(misses, increment, self._geometry_rtol, self._geometry_floor)
+            if verdict == "stalled":
+                log.info("step %d, t = %g s: the geometry's miss stalled at %.2e m (floor %.3g m) after %d "
+                         "re-solves; accepted", step, t, miss, self._geometry_floor, k)
+            if verdict != "again":
                 return result
             if k == self._geometry_iterations:
+                retry = shorter_step_may_help(misses, previous_stall)
+                self._geometry_stall = (step, miss if stalled(misses) else None)
                 raise SolveError(geometry_failure(step, t, misses, increment, self._geometry_rtol,
-                                                  self._geometry_floor))
+                                                  self._geometry_floor, None if retry else previous_stall),
+                                 retry=retry)
             self._place_mesh(u)          # u: a copy already (fancy indexing)
             again = self._solve_once(step, t)
             result = replace(again, iterations=result.iterations + again.iterations,

@@ -128,7 +128,7 @@ class TimeLoop:
         try:
             solved = self.scheme.advance(step, t, dt)
         except SolveError as e:
-            if not self.stepper.reject():
+            if not e.retry or not self.stepper.reject():
                 raise
             log.warning("%s; retrying with dt = %g s", e, self.stepper.propose()[1])
             self.reject(self._info(t, dt, step, None, None))

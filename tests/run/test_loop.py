@@ -25,14 +25,15 @@ class Problem:
 class Scheme:
     """Fails the solves listed in ``fail`` (by step attempt), with the errors of ``errors``."""
 
-    def __init__(self, events, fail=(), errors=None):
+    def __init__(self, events, fail=(), errors=None, retry=True):
         self.events, self.fail, self.errors, self.attempts = events, set(fail), errors or {}, 0
+        self.retry = retry
 
     def advance(self, step, t, dt):
         self.attempts += 1
         self.events.append(("advance", step, t))
         if self.attempts in self.fail:
-            raise SolveError(f"step {step}, t = {t:g} s: Newton did not converge")
+            raise SolveError(f"step {step}, t = {t:g} s: Newton did not converge", retry=self.retry)
         return Solved(SimpleNamespace(iterations=2), self.errors.get(self.attempts))
 
     def accept(self):
@@ -98,6 +99,15 @@ def test_a_failed_solve_is_redone_with_a_shorter_step_then_reported_when_it_cann
     with pytest.raises(SolveError):
         lp.run()
     assert events[-2:] == [("advance", 2, 2.0), ("failure",)]
+
+
+def test_a_failure_a_shorter_step_cannot_cure_stops_the_run_at_once():
+    lp, events = loop(StepControl(0.0, 1.0, 0.5, adaptive=True, dt_min=0.01), fail={1}, retry=False)
+    lp.start()
+    with pytest.raises(SolveError) as failure:
+        lp.run()
+    assert not failure.value.retry and lp.stepper.rejected == 0
+    assert events[1:] == [("advance", 1, 0.5), ("failure",)]
 
 
 def test_a_step_over_its_error_tolerance_is_redone():
