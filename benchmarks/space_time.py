@@ -337,15 +337,16 @@ _GENERATED = tuple(f"L{k}" for k in range(7))
 # mostly fixed small steps on big meshes (L8 at Δt = 0.25 s: 3,420 steps of about 40 s). The ladder
 # keeps probe control on every rung to L5 (and L6 at the reference's tolerance), fixed steps on the
 # meshes where they are cheap, the study's own configurations, and the reference's checks
-# (``ladder``): 74 runs per set, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15); 80 with
-# the fixed-point family (2026-12-21).
+# (``ladder``): 74 runs per set, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15); 81 with
+# the fixed-point family (2026-12-21; its refined rung 2026-12-22).
 LADDER = (
     Family((SHIPPED, *_GENERATED[:6], "coarse", "refined"), (1.0,), tuple(f"bdf2@{t:g}" for t in TOLERANCES),
            (2,), "probe-controlled BDF2 (issue 17's step control): the front's main family"),
     Family(("L6",), (1.0,), ("bdf2@0.05",), (2,), "one rung below the reference at its tolerance"),
-    Family(("L3", "R3", "L4", "R4", "coarse", "L5"), (1.0,), (f"bdf2@0.05{FIXED_POINT}",), (2,),
+    Family(("L3", "R3", "L4", "R4", "coarse", "L5", "refined"), (1.0,), (f"bdf2@0.05{FIXED_POINT}",), (2,),
            "the geometry fixed point at the reference's tolerance: the defaults' candidates (Set3's lagged "
-           "geometry stalls on fine meshes: benchmarks/results/set3_stall/README.md)"),
+           "geometry stalls on fine meshes: benchmarks/results/set3_stall/README.md), the study's "
+           "meshes among them (closer to the reference than generated rungs of their size)"),
     Family((SHIPPED, *_GENERATED[:3]), (4.0, 2.0, 1.0), SCHEMES, (2,),
            "fixed steps: the shipped scheme (backward Euler) and BDF2, on the meshes where they are cheap"),
     Family(("coarse", PUBLISHED_RUN[0]), (PUBLISHED_RUN[1],), (PUBLISHED_RUN[2],), (2,),

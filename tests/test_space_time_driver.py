@@ -60,6 +60,7 @@ def test_the_geometry_fixed_point_is_a_scheme_suffix_kept_by_every_derived_run()
     assert st.coarser(fp, 1).scheme == "bdf2@0.1+fp" and st.coarser(lag, 1).scheme == "bdf2@0.1"
     assert st.with_tolerance("bdf2@0.05+fp", 0.00625) == "bdf2@0.00625+fp"
     assert st.Run(3, "L4", 1.0, "bdf2@0.05+fp", 2) in st.ladder([3])           # the defaults' candidates
+    assert st.Run(3, "refined", 1.0, "bdf2@0.05+fp", 2) in st.ladder([3])      # the study's meshes too
     assert st.geometry_label({"solver": {"geometry_iterations": 5}}) == "fixed point (5)"
     assert st.geometry_label({"solver": {}}) == st.geometry_label({}) == "lagged"
     args = st.parser().parse_args(["plan", "--schemes", "bdf2@0.05+fp"])
