@@ -6,10 +6,9 @@ The core never asks which phase it holds: it sums what the phases contribute.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, replace
 from typing import Any, Callable
-
-import logging
 
 import numpy as np
 import ufl
