@@ -242,7 +242,10 @@ class _Blame:
 
 def read_toml(path: str | Path, _seen: tuple = ()) -> dict:
     """The TOML content of a scenario file; ``extends = "OTHER.toml"`` (relative to this file)
-    takes OTHER's content and deep-merges this file's tables over it."""
+    takes OTHER's content and deep-merges this file's tables over it. ``extends = ["A.toml",
+    "B.toml"]`` composes several: A, then B merged over it, then this file (e.g. a model and a
+    discretisation, ``scenarios/phalanx_set1_quick.toml``). Relative file paths in any of them (a
+    mesh file, data) are read relative to the scenario that is run, not to the file that names them."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(str(path), "", "no such scenario file")
@@ -256,12 +259,17 @@ def read_toml(path: str | Path, _seen: tuple = ()) -> dict:
     base = raw.pop("extends", None)
     if base is None:
         return raw
-    if not isinstance(base, str):
-        raise ScenarioError(str(path), "extends", f"expected the path of a scenario file, got {base!r}")
-    base_path = (path.parent / base).resolve()
-    if base_path in _seen or base_path == path.resolve():
-        raise ScenarioError(str(path), "extends", f"circular extends through {base_path}")
-    return _merge(read_toml(base_path, _seen + (path.resolve(),)), raw)
+    bases = [base] if isinstance(base, str) else base
+    if not isinstance(bases, list) or not bases or not all(isinstance(b, str) and b for b in bases):
+        raise ScenarioError(str(path), "extends", f"expected the path of a scenario file or a non-empty "
+                                                  f"list of them (merged in order), got {base!r}")
+    merged: dict = {}
+    for b in bases:
+        base_path = (path.parent / b).resolve()
+        if base_path in _seen or base_path == path.resolve():
+            raise ScenarioError(str(path), "extends", f"circular extends through {base_path}")
+        merged = _merge(merged, read_toml(base_path, _seen + (path.resolve(),)))
+    return _merge(merged, raw)
 
 
 def _merge(base: dict, over: dict) -> dict:

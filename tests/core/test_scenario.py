@@ -178,3 +178,33 @@ def test_circular_extends_is_an_error(tmp_path, capsys):
     (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
     assert main(["check", str(tmp_path / "a.toml")]) == 2
     assert "circular extends" in capsys.readouterr().err
+
+
+def test_extends_a_list_merges_in_order_then_this_file(tmp_path):
+    (tmp_path / "model.toml").write_text('extends = "%s"\n[phases.solid]\nE = 7000.0\nnu = 0.3\n'
+                                         % (SCENARIOS / "terzaghi_column.toml"))
+    (tmp_path / "numerics.toml").write_text("[time]\ndt = 0.5\n[phases.solid]\nnu = 0.25\n")
+    (tmp_path / "child.toml").write_text('extends = ["model.toml", "numerics.toml"]\n'
+                                         '[metadata]\nname = "child"\n[time]\nend = 2.0\n')
+    s = sc.load(tmp_path / "child.toml", load_registry())
+    params = dict(s.phases[0].parameters)
+    assert (params["E"], params["nu"]) == (7000.0, 0.25)          # the later base wins
+    assert (s.time["dt"], s.time["end"], s.metadata["name"]) == (0.5, 2.0, "child")
+    (tmp_path / "other.toml").write_text('extends = ["numerics.toml", "model.toml"]\n[metadata]\nname = "o"\n')
+    assert dict(sc.load(tmp_path / "other.toml", load_registry()).phases[0].parameters)["nu"] == 0.3
+
+
+@pytest.mark.parametrize("value", ["[]", "[1]", '[""]', "3", "{a = 1}"])
+def test_extends_of_the_wrong_type_is_an_error(tmp_path, capsys, value):
+    (tmp_path / "a.toml").write_text(f"extends = {value}\n")
+    assert main(["check", str(tmp_path / "a.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "a.toml" in err and "extends" in err and "non-empty list" in err
+
+
+def test_circular_extends_through_a_list_is_an_error(tmp_path, capsys):
+    (tmp_path / "n.toml").write_text("[time]\ndt = 1.0\n")
+    (tmp_path / "a.toml").write_text('extends = ["n.toml", "b.toml"]\n')
+    (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
+    assert main(["check", str(tmp_path / "a.toml")]) == 2
+    assert "circular extends" in capsys.readouterr().err
