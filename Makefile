@@ -17,10 +17,11 @@ test:           ## unit, verification and 2-rank MPI tests
 bench:          ## benchmarks (long): CSV + PNG under benchmarks/results/
 	$(FENICSX) python3 -m pytest -q -p no:cacheprovider -m benchmark -o addopts="" benchmarks $(PYTEST_ARGS)
 
-compare:        ## the three phalanx sets (full protocol) against the in-vivo LDF corridor
-	for s in 1 2 3; do $(FENICSX) poroframe run scenarios/phalanx_set$$s.toml --quiet --overwrite --out results/phalanx_set$$s || exit 1; done
-	$(FENICSX) poroframe experiment --out results/experiment \
-	  --simulations results/phalanx_set1 results/phalanx_set2 results/phalanx_set3
+VARIANT  ?=
+compare:        ## the three phalanx sets (full protocol, 2 ranks) against the in-vivo LDF corridor; VARIANT=_quick or _draft
+	for s in 1 2 3; do $(FENICSX) mpirun -n 2 poroframe run scenarios/phalanx_set$$s$(VARIANT).toml --quiet --overwrite --out results/phalanx_set$$s$(VARIANT) || exit 1; done
+	$(FENICSX) poroframe experiment --out results/experiment$(VARIANT) \
+	  --simulations results/phalanx_set1$(VARIANT) results/phalanx_set2$(VARIANT) results/phalanx_set3$(VARIANT)
 
 docs:           ## the documentation site (Sphinx + MyST) in docs/_build/html, warnings are errors
 	$(FENICSX) python3 -m sphinx -q -W --keep-going -b html docs docs/_build/html

@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
+SCENARIO = ROOT / "scenarios" / "phalanx_set1_draft.toml"
 REFINED = ROOT / "data" / "meshes" / "phalanx_refined.msh"
 CHECKPOINT_LINE = re.compile(r"checkpoint checkpoints: step (\d+), t = \S+ s, ([\d.]+) MB in ([\d.]+) s")
 

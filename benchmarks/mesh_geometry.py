@@ -29,7 +29,7 @@ from poroframe.core.plugin import load_registry
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "mesh_geometry.md"
-SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
+SCENARIO = ROOT / "scenarios" / "phalanx_set1_draft.toml"
 RUNGS = ("shipped", "L0", "L1", "L2", "L3", "L4", "L5", "L6", "coarse", "refined")
 # (column, region or None for the whole mesh, unit scale from SI)
 MEASURES = (("tissue + LDF [mm³]", None, 1e9), ("LDF [mm³]", "LDF", 1e9),

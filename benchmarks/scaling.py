@@ -48,7 +48,7 @@ def measure(preset: str, ranks: int, common: list[str], work: Path, fresh: bool 
 
 
 def _run(preset: str, ranks: int, common: list[str], out: Path) -> None:
-    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(ROOT / "scenarios" / "phalanx_set1.toml"),
+    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(ROOT / "scenarios" / "phalanx_set1_draft.toml"),
            "--quiet", "--out", str(out), "--set", "output.every=0", "--set", "output.plot=false"]
     for s in common + PRESET_SETS[preset]:
         cmd += ["--set", s]

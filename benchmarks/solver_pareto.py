@@ -1,6 +1,6 @@
 """Speed versus error of the solver presets and time-step policies (issue 6): the Pareto table.
 
-    bin/fenicsx python3 -m benchmarks.solver_pareto [--scenario scenarios/phalanx_set1.toml]
+    bin/fenicsx python3 -m benchmarks.solver_pareto [--scenario scenarios/phalanx_set1_draft.toml]
         [--mesh-file PATH] [--end SECONDS] [--jobs N] [--ranks N] [--only LABEL ...] [--work DIR]
 
 Every configuration of CONFIGS is one run of the scenario (``poroframe run --set ...`` in a
@@ -117,7 +117,7 @@ def error_against(reference: dict, probes: dict, t_from: float) -> tuple[float, 
 
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "phalanx_set1.toml"))
+    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "phalanx_set1_draft.toml"))
     parser.add_argument("--mesh-file", default="", help="geometry.mesh_file (e.g. the refined mesh)")
     parser.add_argument("--end", type=float, default=0.0, help="time.end [s] (0: the scenario's)")
     parser.add_argument("--jobs", type=int, default=1)

@@ -39,9 +39,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).parent / "results"
-SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
+SCENARIO = ROOT / "scenarios" / "phalanx_set1_draft.toml"
 REFINED = ROOT / "data" / "meshes" / "phalanx_refined.msh"
-SIZES = {"size_probe": 0.5e-3, "size_inlet": 1.0e-3, "size_far": 1.5e-3}   # phalanx_set1.toml
+SIZES = {"size_probe": 0.5e-3, "size_inlet": 1.0e-3, "size_far": 1.5e-3}   # phalanx_set1_draft.toml
 QUIET = ["output.every=0", "output.plot=false", "checkpoint.every_steps=0"]
 
 

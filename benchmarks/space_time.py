@@ -12,10 +12,13 @@ the dimensions given (default: all levels, Δt 4…0.25 s, both fixed-step schem
 ``--only-reference``, ``--without-reference``, ``--max-hours H`` (leave out the runs estimated above
 H hours, the references excepted).
 
-The plan. A run is one set (``scenarios/phalanx_set{n}.toml``) on one mesh rung — ``L<k>``: the
+The plan. A run is one set (``scenarios/phalanx_set{n}_draft.toml``, ``BASE_SCENARIO``: the set on
+the draft discretisation, with every setting a run's name stands for given by the run's overrides)
+on one mesh rung — ``L<k>``: the
 generated mesh with ``geometry.refinement = k`` and ``algorithm = "hxt"`` (sizes / 2^(k/3), about 2^k
-× 1,605 cells; benchmarks/results/mesh_ladder.md), ``shipped``: the scenario's own generated mesh
-(1,733 cells, what the shipped scenarios run), ``coarse``/``refined``: the published meshes of
+× 1,605 cells; benchmarks/results/mesh_ladder.md), ``shipped``: the draft's generated mesh
+(1,733 cells, what the phalanx scenarios shipped with until issue 18 moved them to ``SHIPPED_RUN``),
+``coarse``/``refined``: the published meshes of
 data/meshes — with a fixed Δt and a scheme (``time.scheme``), or with probe-controlled steps
 (scheme ``bdf2@TOL``: BDF2 whose step is chosen by the ldf_pct probe's error estimate at tolerance TOL
 %-points, the step control of issue 17), on R ranks. A scheme ending in ``+fp`` (``bdf2@0.05+fp``)
@@ -98,7 +101,7 @@ WORK = Path("/tmp/poroframe-space-time")
 SETS = (1, 2, 3)
 LEVELS = tuple(range(9))
 PUBLISHED = {"coarse": "phalanx_coarse.msh", "refined": "phalanx_refined.msh"}
-SHIPPED = "shipped"            # the scenario's own mesh (generated, delaunay, its sizes): the shipped default
+SHIPPED = "shipped"            # the draft's mesh (generated, delaunay, 1,733 cells): the default until issue 18
 NAMED_RUNGS = (SHIPPED, *PUBLISHED)
 DTS = (4.0, 2.0, 1.0, 0.5, 0.25)
 SCHEMES = ("backward_euler", "bdf2")
@@ -120,6 +123,13 @@ REF_LEVEL, REF_DT, REF_SCHEME = 8, 1.0, "bdf2@0.05"
 # meshes after the load's first rise (benchmarks/results/set3_stall/README.md); Sets 1 and 2 ran lagged
 REF_SCHEMES = {3: REF_SCHEME + FIXED_POINT}
 REF_RANKS = 2                  # the default ladder's reference (and its checks) on 2 ranks
+BASE_SCENARIO = "phalanx_set{n}_draft.toml"   # every run's base (scenarios/): the draft discretisation
+# What the shipped phalanx scenarios run since issue 18 (scenarios/phalanx_set{n}.toml): the refined mesh
+# with the fixed point, probe-controlled at 0.05 %-points, and the Newton options of a big mesh
+# (tests/test_space_time_driver.py checks that the scenarios and this run are the same configuration)
+SHIPPED_RUN = ("refined", 1.0, "bdf2@0.05+fp", 2)
+SHIPPED_SOLVER = ("solver.rtol=1e-7", "solver.stol=1e-7", "solver.refactor_dt_ratio=5.0")
+QUICK_RUN = ("R3", 1.0, "bdf2@0.05+fp", 2)      # scenarios/phalanx_set{n}_quick.toml
 PUBLISHED_RUN = ("refined", 1.0, "backward_euler")      # the study's configuration
 STUDY_RUNGS = {"coarse": 5.5, "refined": 2.2, "L7": 0.5}  # the paper's RMSE [%] of its 25k, 44k, 125k
 T_STABILISATION = 5.0          # s: ldf_pct is relative to its value here
@@ -130,7 +140,7 @@ QUANTITIES = ("ldf_pct", "ldf_z_pct", "ldf")
 # the LDF integral itself (∫_LDF |ε_b(v_b − v_s)| dV [m⁴/s]): a run whose steps miss t = 5 s reports
 # ldf_pct relative to its first output after it; this probe lets the report renormalise at 5 s
 LDF_PROBE = 'probes.ldf={quantity="q_b_norm", region="LDF", reduce="integral"}'
-DEFAULT_CELLS = 1733           # the shipped scenarios' generated mesh (delaunay, level 0)
+DEFAULT_CELLS = 1733           # the draft's generated mesh (delaunay, level 0)
 DEFAULT_S_PER_STEP = 0.3       # s per step on it over the full protocol, 1 rank (the phalanx scenarios'
                                # [checkpoint] note: 100 steps ≈ 30 s; prior, replaced by measurements)
 COST_EXPONENT = 1.1            # s/step ∝ cells^this between rungs: 0.3 s/step at 1,733 cells and 9 s/step
@@ -754,7 +764,7 @@ def execute(run: Run, args, deadline: float, stopper: Stopper) -> int:
     d = run_dir(Path(args.work), run)
     resume = state_of(run, Path(args.work), Path(args.results)) == "resume"
     d.parent.mkdir(parents=True, exist_ok=True)
-    scenario = ROOT / "scenarios" / f"phalanx_set{run.set}.toml"
+    scenario = ROOT / "scenarios" / BASE_SCENARIO.format(n=run.set)
     cmd = command(run, scenario, d, resume, args.checkpoint_steps, args.set or [])
     t0 = _time.monotonic()
     with open(d.parent / f"{run.name}.driver.log", "a") as log:
@@ -790,7 +800,7 @@ def scenario_end(extra: Sequence[str]) -> float:
     for s in extra:
         if s.replace(" ", "").startswith("time.end="):
             return float(s.split("=", 1)[1])
-    return float(tomllib.loads((ROOT / "scenarios" / "phalanx_set1.toml").read_text())["time"]["end"])
+    return float(tomllib.loads((ROOT / "scenarios" / "phalanx_set1.toml").read_text())["time"]["end"])   # every set's
 
 
 def affordable(runs: Sequence[Run], refs: set[Run], est: Mapping[Run, float], max_hours: float) -> list[Run]:
@@ -1023,6 +1033,32 @@ def ladder_md(rows: Sequence[dict], set_: int) -> list[str]:
     return lines + [""]
 
 
+SHIPPED_CONFIGURATIONS = (   # (what ships it, the run that measured it: rung, Δt, scheme, ranks)
+    ("`scenarios/phalanx_set{n}.toml` (the defaults)", SHIPPED_RUN),
+    ("`scenarios/phalanx_set{n}_quick.toml`", QUICK_RUN),
+    ("`scenarios/phalanx_set{n}_draft.toml` (the defaults until issue 18; the oxygen scenes)", (SHIPPED, 1.0, "backward_euler", 1)),
+    ("the study's configuration (not shipped)", (*PUBLISHED_RUN, 2)),
+)
+
+
+def shipped_md(rows: Sequence[dict]) -> list[str]:
+    """Per set, the error and wall time of the run each shipped configuration is (SHIPPED_CONFIGURATIONS)."""
+    lines = ["RMSE (max) [%-points] against each set's reference and wall time [s], of the ladder's run "
+             "that is the configuration (`tests/test_space_time_driver.py` checks that the scenario files "
+             "and these runs agree).", "",
+             "| configuration | run | " + " | ".join(f"Set{s} RMSE (max) | wall" for s in SETS) + " |",
+             "|---|---|" + "---|---:|" * len(SETS)]
+    done = {(r["set"], r["rung"], float(r["dt"]), r["scheme"], int(r["ranks"])): r
+            for r in rows if r.get("status") == "completed" and np.isfinite(r.get("rmse", math.nan))}
+    for label, (rung, dt, scheme, ranks) in SHIPPED_CONFIGURATIONS:
+        cells = []
+        for s in SETS:
+            r = done.get((s, rung, float(dt), scheme, ranks))
+            cells += [f"{r['rmse']:.2f} ({r['max_err']:.2f})", f"{r['wall_time_s']:.0f}"] if r else ["not run", ""]
+        lines.append(f"| {label} | {Run(0, rung, dt, scheme, ranks).name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def mesh_md(table: Sequence[dict]) -> list[str]:
     lines = ["| set | rung | cells | time scheme | (1/N)·sqrt(Σe²) [%] | paper [%] | RMSE [%-pt] | N | against |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -1078,6 +1114,7 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
     else:
         out.append("not determined: no configuration with all three sets' errors within 1 %-point yet"
                    + (f"; configurations lacking a set: {', '.join(incomplete[:40])}" if incomplete else ""))
+    out += ["", "## The shipped configurations", ""] + shipped_md(rows)
     out += ["", "## Missing runs", ""]
     out.append(f"{len(missing)} planned runs without results" + (":" if missing else "."))
     for s in sorted({r.set for r in missing}):

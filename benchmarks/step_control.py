@@ -1,7 +1,7 @@
 """Step control by the LDF probe over the full protocol (issue 17): how large an ldf_pct error a
 probe tolerance buys, and what restarting the step at the onsets of the load ramps is worth.
 
-    bin/fenicsx python3 -m benchmarks.step_control [--scenario scenarios/phalanx_set1.toml]
+    bin/fenicsx python3 -m benchmarks.step_control [--scenario scenarios/phalanx_set1_draft.toml]
         [--mesh-file PATH] [--ranks N] [--work DIR] [--fresh]
 
 Every configuration of :data:`CONFIGS` is one ``poroframe run`` of the scenario's full protocol
@@ -70,7 +70,7 @@ def table(rows: list[dict], name: str, ranks: int) -> str:
 
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "phalanx_set1.toml"))
+    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "phalanx_set1_draft.toml"))
     parser.add_argument("--mesh-file", default="")
     parser.add_argument("--ranks", type=int, default=1)
     parser.add_argument("--work", default="/tmp/poroframe-bench-steps")
@@ -89,7 +89,7 @@ def main(argv=None) -> list[dict]:
         raise SystemExit(f"the truth run failed: {infos[TRUTH].get('message')}")
     truth, t_from = read_probes(work / TRUTH), _stabilisation(work / TRUTH)
     rows = [row(label, info, work, truth, t_from) for label, info in infos.items()]
-    stem = RESULTS / ("step_control" + (f"_{name}" if name != "phalanx_set1" else ""))
+    stem = RESULTS / ("step_control" + (f"_{name}" if name != "phalanx_set1_draft" else ""))
     with open(stem.with_suffix(".csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()

@@ -1,7 +1,7 @@
 """Fewer, cheaper steps (issue 17): backward Euler and BDF2, fixed steps and probe error control,
 on the phalanx protocol.
 
-    bin/fenicsx python3 -m benchmarks.time_schemes [--scenario scenarios/phalanx_set1.toml]
+    bin/fenicsx python3 -m benchmarks.time_schemes [--scenario scenarios/phalanx_set1_draft.toml]
         [--mesh-file PATH] [--end SECONDS] [--jobs N] [--ranks N] [--only LABEL ...]
         [--work DIR] [--out DIR] [--fresh]
 
@@ -110,7 +110,7 @@ def table(rows: list[dict], jobs: int, end: float) -> str:
 
 def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "phalanx_set1.toml"))
+    parser.add_argument("--scenario", default=str(ROOT / "scenarios" / "phalanx_set1_draft.toml"))
     parser.add_argument("--mesh-file", default="", help="geometry.mesh_file (e.g. the refined mesh)")
     parser.add_argument("--end", type=float, default=0.0, help="time.end [s] (0: the scenario's)")
     parser.add_argument("--jobs", type=int, default=1)
@@ -146,7 +146,7 @@ def main(argv=None) -> list[dict]:
               f"max {r['max_err_ldf_pct']:.3g}", flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    stem = out / ("time_schemes" + (f"_{name}" if name != "phalanx_set1" else ""))
+    stem = out / ("time_schemes" + (f"_{name}" if name != "phalanx_set1_draft" else ""))
     with open(stem.with_suffix(".csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()

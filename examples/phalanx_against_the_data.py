@@ -10,11 +10,14 @@
 # %% [markdown]
 # # The phalanx against the volunteers' data
 #
-# The indented mid-phalanx with the study's parameter Set2 (`scenarios/phalanx_set2.toml`) under
+# The indented mid-phalanx with the study's parameter Set2 (`scenarios/phalanx_set2_quick.toml`: a
+# 9,488-cell mesh, 1.20 (3.02) %-points RMS from the converged reference; `scenarios/phalanx_set2.toml`
+# is within 1 %-point but takes about an hour on 2 cores) under
 # the 4-cycle protocol of the laser-Doppler (LDF) experiment, compared with the 44 recordings of
 # the 11 volunteers bundled in `data/ldf` (CC0): their median and interquartile range of the
 # flow in % of basal, and the fit metrics the calibration uses (RMSE against the median, time
-# inside the IQR). `POROFRAME_EXAMPLE_QUICK=1` runs the first load cycle on a coarser mesh.
+# inside the IQR). `POROFRAME_EXAMPLE_QUICK=1` runs the first load cycle of the draft discretisation
+# (`scenarios/phalanx_set2_draft.toml`) on a coarser mesh.
 
 # %%
 import os
@@ -49,10 +52,12 @@ print(f"{len(data)} recordings of {len({r.subject for r in data})} subjects, {t[
 
 # %%
 overrides = {"output.fields": [], "output.plot": False, "checkpoint.every_steps": 0}
+name = "phalanx_set2_quick.toml"
 if QUICK:
+    name = "phalanx_set2_draft.toml"
     overrides.update({"time.end": 110.0, "geometry.size_probe": 1e-3, "geometry.size_inlet": 2e-3,
                       "geometry.size_far": 3e-3})
-scenario = pf.load(ROOT / "scenarios" / "phalanx_set2.toml", overrides)
+scenario = pf.load(ROOT / "scenarios" / name, overrides)
 result = pf.run(scenario, OUT / "run", overwrite=True)
 shift = scenario.time["stabilisation"]
 probes = result.probes.dropna(subset=["ldf_pct"])

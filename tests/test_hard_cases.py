@@ -19,7 +19,7 @@ from tests.helpers import SCENARIOS, read_probes
 
 TERZAGHI = SCENARIOS / "terzaghi_column.toml"
 BIPHASIC = SCENARIOS / "column_biphasic.toml"
-PHALANX = SCENARIOS / "phalanx_set1.toml"
+PHALANX = SCENARIOS / "phalanx_set1_draft.toml"
 ADAPTIVE = ["time.adaptive=true", 'time.predictor="linear"', "time.error_tolerance=1e-2"]
 SHORT_PHALANX = ["geometry.size_probe=1.0e-3", "geometry.size_inlet=1.5e-3", "geometry.size_far=2.5e-3",
                  "output.every=0", "output.plot=false", "time.end=30.0", 'solver.preset="chord"',

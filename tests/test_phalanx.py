@@ -13,7 +13,7 @@ def test_first_load_cycle_serial_and_two_ranks(tmp_path):
     for ranks in (1, 2):
         out = tmp_path / f"r{ranks}"
         coarse = ["geometry.size_probe=0.8e-3", "geometry.size_inlet=1.5e-3", "geometry.size_far=2.5e-3"]
-        r = run_cli(["run", SCENARIOS / "phalanx_set1.toml", "--out", out, "--quiet", "--set", "time.end=110",
+        r = run_cli(["run", SCENARIOS / "phalanx_set1_draft.toml", "--out", out, "--quiet", "--set", "time.end=110",
                      "--set", "output.every=0", *[a for s in coarse for a in ("--set", s)]], ranks=ranks,
                     timeout=900)
         assert r.returncode == 0, r.stderr[-3000:]

@@ -1,22 +1,48 @@
 """Every scenario in scenarios/ runs, on a short protocol, serially and on 2 MPI ranks, with the
-same probes to 1e-8 relative."""
+same probes to 1e-8 relative; one on a mesh bigger than the draft phalanx mesh runs its own scheme,
+solver and outputs on the draft mesh (20 steps of the study's refined mesh on 1 and 2 ranks take
+minutes), and is validated as shipped, its mesh file included. Scenarios whose short runs are the
+same (a quick variant's, on the draft mesh, is its set's) are run once."""
 
 import json
 
 import numpy as np
 import pytest
 
-from poroframe.core.scenario import read_toml
+from poroframe.cli import main
+from poroframe.core.scenario import apply_overrides, read_toml
 from tests.helpers import SCENARIOS, read_probes, run_cli
 
 pytestmark = pytest.mark.mpi
 FILES = sorted(SCENARIOS.glob("*.toml"))
 
 
+# the draft phalanx mesh (1,733 cells) for a phalanx scenario on a bigger one
+SMALL_MESH = ('geometry.mesh_file=""', "geometry.refinement=0", "geometry.target_cells=0",
+              'geometry.algorithm="delaunay"', "geometry.size_edge=0")
+
+
 def short(path):
-    t = read_toml(path)["time"]
+    raw = read_toml(path)
+    t, g = raw["time"], raw.get("geometry", {})
     end = min(t["end"], t.get("start", 0.0) + 20 * t["dt"])
-    return ["--set", f"time.end={end}", "--set", "output.every=0"]
+    big = g.get("kind") == "phalanx" and (g.get("mesh_file") or g.get("refinement", 0) > 0 or g.get("target_cells"))
+    small = [a for o in SMALL_MESH for a in ("--set", o)] if big else []
+    return ["--set", f"time.end={end}", "--set", "output.every=0", *small]
+
+
+def test_a_phalanx_scenario_on_a_big_mesh_is_run_on_the_draft_mesh():
+    assert "geometry.refinement=0" in short(SCENARIOS / "phalanx_set1_quick.toml")
+    assert 'geometry.mesh_file=""' in short(SCENARIOS / "phalanx_set2.toml")
+    assert not any(a.startswith("geometry.") for a in short(SCENARIOS / "phalanx_set2_draft.toml"))
+
+
+BIG = [p for p in FILES if "geometry.refinement=0" in short(p)]
+
+
+@pytest.mark.parametrize("path", BIG, ids=[p.stem for p in BIG])
+def test_a_scenario_run_on_the_draft_mesh_is_valid_as_shipped(path, capsys):
+    assert main(["check", str(path)]) == 0, capsys.readouterr().err
 
 
 def probe_sets(out):
@@ -34,7 +60,35 @@ def assert_same_probes(a, b, rtol=1e-8):
         np.testing.assert_allclose(b[name], a[name], rtol=rtol, atol=rtol * scale, err_msg=name)
 
 
-@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
+def short_configuration(path):
+    """What a scenario's short run runs: its content with the short protocol's overrides, its name aside."""
+    raw, _ = apply_overrides(read_toml(path), short(path)[1::2])
+    return {k: v for k, v in raw.items() if k != "metadata"}
+
+
+def distinct(files):
+    """The files whose short runs differ: a quick variant run on the draft mesh is its set's run."""
+    seen, out = [], []
+    for path in files:
+        c = short_configuration(path)
+        if c not in seen:
+            seen.append(c)
+            out.append(path)
+    return out
+
+
+RUN = distinct(FILES)
+
+
+def test_only_identical_short_runs_are_left_out():
+    left_out = sorted(p.stem for p in set(FILES) - set(RUN))
+    assert left_out == ["phalanx_set1_quick", "phalanx_set2_quick", "phalanx_set3_quick"]
+    for stem in left_out:
+        twin = SCENARIOS / (stem.removesuffix("_quick") + ".toml")
+        assert short_configuration(SCENARIOS / f"{stem}.toml") == short_configuration(twin)
+
+
+@pytest.mark.parametrize("path", RUN, ids=[p.stem for p in RUN])
 def test_scenario_serial_and_two_ranks(path, tmp_path):
     results = []
     for ranks in (1, 2):

@@ -3,12 +3,15 @@ the run states for resuming, the copy of a run's small outputs, and the error me
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from benchmarks import space_time as st
-from tests.helpers import good_checkpoint
+from poroframe.core import scenario as sc
+from poroframe.core.plugin import load_registry
+from tests.helpers import SCENARIOS, good_checkpoint
 
 
 def test_plan_holds_the_ladder_and_one_reference_per_set_once():
@@ -460,10 +463,31 @@ def test_the_default_ladder_holds_its_families_the_checks_and_the_reference_once
     assert plain == [st.Run(1, "L6", 0.5, "bdf2", 2)]
 
 
-def test_the_shipped_rung_is_the_scenario_as_it_is():
+def test_the_shipped_rung_is_the_draft_scenario_as_it_is():
     assert st.rung_name("shipped") == "shipped" and st.rung_level("shipped") is None
     assert st.rung_overrides("shipped") == []
     assert st.ladder_cells()["shipped"] == st.DEFAULT_CELLS
+
+
+def _configuration(path, overrides=()):
+    s = sc.load(path, load_registry(), overrides)
+    geometry = dict(s.geometry.parameters)
+    if geometry.get("mesh_file"):
+        geometry["mesh_file"] = Path(geometry["mesh_file"]).resolve()
+    return geometry, s.geometry.motion, dict(s.time), dict(s.solver), s.probes
+
+
+@pytest.mark.parametrize("n", st.SETS)
+@pytest.mark.parametrize("variant, run", [("", st.SHIPPED_RUN), ("_quick", st.QUICK_RUN)])
+def test_the_shipped_scenarios_are_the_ladder_runs_that_measured_them(n, variant, run):
+    """phalanx_set{n}.toml (and its quick variant) is the configuration whose error the ladder measured:
+    the draft base with the run's overrides and the solver options the runs were made with."""
+    measured = st.run_overrides(st.Run(n, *run), checkpoint_steps=25)
+    measured = [o for o in measured if not o.startswith(("output.", "checkpoint.", "probes.ldf="))]
+    base = SCENARIOS / st.BASE_SCENARIO.format(n=n)
+    assert _configuration(SCENARIOS / f"phalanx_set{n}{variant}.toml") == \
+        _configuration(base, [*measured, *st.SHIPPED_SOLVER])
+    assert _configuration(base) != _configuration(SCENARIOS / f"phalanx_set{n}.toml")
 
 
 def test_selection_filters_the_ladder_or_builds_the_grid():
@@ -508,3 +532,15 @@ def test_the_ladder_table_says_how_each_run_moved_its_geometry():
     md = st.report_md([row(ref.scheme, {"geometry_iterations": 5}, ref=True)], [], {3: ref}, None, [], [], [],
                       {}, [], "results")
     assert f"Set3: {ref.name} (geometry fixed point (5))" in md
+
+
+def test_the_report_gives_each_shipped_configuration_its_errors_per_set():
+    row = dict(set=2, rung="refined", dt=1.0, scheme="bdf2@0.05+fp", ranks=2, status="completed",
+               rmse=0.512, max_err=1.234, wall_time_s=2999.6)
+    other = dict(row, set=3, ranks=1)                  # another rank count: not the shipped run
+    lines = st.shipped_md([row, other])
+    shipped = next(line for line in lines if line.startswith("| `scenarios/phalanx_set{n}.toml`"))
+    cells = [c.strip() for c in shipped.split("|")[1:-1]]
+    assert cells[1] == "refined_1_bdf2@0.05+fp_r2"
+    assert cells[2:] == ["not run", "", "0.51 (1.23)", "3000", "not run", ""]
+    assert sum(line.count("not run") for line in lines) == 3 * len(st.SHIPPED_CONFIGURATIONS) - 1

@@ -23,7 +23,7 @@ from poroframe.problem import Problem
 from poroframe.run import petsc_options
 from poroframe.scenario import load
 
-SCENARIO = "scenarios/phalanx_set1.toml"
+SCENARIO = "scenarios/phalanx_set1_draft.toml"
 REFINED = str(__import__("pathlib").Path(__file__).resolve().parents[2] / "data" / "meshes" / "phalanx_refined.msh")
 DERIV = "vascular.porosity_derivative"
 POROS = "vascular.porosity"

@@ -81,7 +81,7 @@ def test_presets_on_two_ranks(tmp_path, direct, preset):
         assert np.max(np.abs(probes[name] - ref[name])) <= 1e-6 * scale, name
 
 
-PHALANX = SCENARIOS / "phalanx_set1.toml"
+PHALANX = SCENARIOS / "phalanx_set1_draft.toml"
 SMALL_PHALANX = ["geometry.size_probe=1.0e-3", "geometry.size_inlet=2.0e-3", "geometry.size_far=3.0e-3",
                  "output.every=0", "output.plot=false", "time.end=8.0"]
 

@@ -16,7 +16,7 @@ from tests.studies.models import one_cell_scenario, write_recordings
 from tests.studies.wave_plugin import wave_plugin
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENARIO = ROOT / "scenarios" / "phalanx_set1.toml"
+SCENARIO = ROOT / "scenarios" / "phalanx_set1_draft.toml"
 # the coarse phalanx (2/4/6 mm elements, Δt = 2 s: ~4 s a run), first load cycle up to 110 s.
 # E and L_l are separately identifiable there (their Jacobian columns at 50° apart); E and alpha
 # are not (cos = −0.9996: the ischaemia level depends on both, in one combination).

@@ -98,7 +98,7 @@ def data(tmp_path_factory):
 
 def calibration_file(tmp_path, data, extra="", key="phases.solid.E", minimum=5e4):
     path = tmp_path / "cal.toml"
-    path.write_text(f"""[calibration]\nname = "x"\nscenario = "{SCENARIOS / 'phalanx_set1.toml'}"\ndata = "{data}"
+    path.write_text(f"""[calibration]\nname = "x"\nscenario = "{SCENARIOS / 'phalanx_set1_draft.toml'}"\ndata = "{data}"
 {extra}
 [parameters.E]\nkey = "{key}"\nminimum = {minimum!r}\nmaximum = 1e6\ninitial = 2e5
 """)

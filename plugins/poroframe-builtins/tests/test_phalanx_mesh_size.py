@@ -16,7 +16,7 @@ from poroframe_builtins import phalanx
 from poroframe_builtins.geometry import radius_ratio, refinement_factor, search_factor
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[3]
-SET1 = ROOT / "scenarios" / "phalanx_set1.toml"
+SET1 = ROOT / "scenarios" / "phalanx_set1_draft.toml"
 GEOMETRY = load_registry().geometries["phalanx"]
 DEFAULTS = {p.name: p.default for p in GEOMETRY.parameters}
 

@@ -228,7 +228,7 @@ def test_the_openness_gate_keeps_the_dilation_off_the_compressed_vessels(phalanx
 # ----------------------------------------------------------------------------- start-up errors
 def test_without_oxygen_the_start_up_error_names_the_phase_to_add(tmp_path):
     path = tmp_path / "no_oxygen.toml"
-    path.write_text('extends = "{}"\n[phases.vascular_tone]\ngain = 1.0\n'.format((SCENARIOS / "phalanx_set2.toml").as_posix()))
+    path.write_text('extends = "{}"\n[phases.vascular_tone]\ngain = 1.0\n'.format((SCENARIOS / "phalanx_set2_draft.toml").as_posix()))
     r = cli(["check", path])
     assert r.returncode == 2, r.stdout + r.stderr
     assert "phase 'vascular_tone' requires state quantity 'oxygen.mass_fraction'" in r.stderr
