@@ -800,7 +800,7 @@ def scenario_end(extra: Sequence[str]) -> float:
     for s in extra:
         if s.replace(" ", "").startswith("time.end="):
             return float(s.split("=", 1)[1])
-    return float(tomllib.loads((ROOT / "scenarios" / "phalanx_set1.toml").read_text())["time"]["end"])   # every set's
+    return float(tomllib.loads((ROOT / "scenarios" / "phalanx_set1.toml").read_text())["time"]["end"])
 
 
 def affordable(runs: Sequence[Run], refs: set[Run], est: Mapping[Run, float], max_hours: float) -> list[Run]:

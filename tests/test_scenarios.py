@@ -22,12 +22,17 @@ SMALL_MESH = ('geometry.mesh_file=""', "geometry.refinement=0", "geometry.target
               'geometry.algorithm="delaunay"', "geometry.size_edge=0")
 
 
+def on_big_mesh(path) -> bool:
+    """A phalanx scenario on a mesh file or a generated mesh bigger than the draft's."""
+    g = read_toml(path).get("geometry", {})
+    return g.get("kind") == "phalanx" and bool(g.get("mesh_file") or g.get("refinement", 0) > 0
+                                               or g.get("target_cells"))
+
+
 def short(path):
-    raw = read_toml(path)
-    t, g = raw["time"], raw.get("geometry", {})
+    t = read_toml(path)["time"]
     end = min(t["end"], t.get("start", 0.0) + 20 * t["dt"])
-    big = g.get("kind") == "phalanx" and (g.get("mesh_file") or g.get("refinement", 0) > 0 or g.get("target_cells"))
-    small = [a for o in SMALL_MESH for a in ("--set", o)] if big else []
+    small = [a for o in SMALL_MESH for a in ("--set", o)] if on_big_mesh(path) else []
     return ["--set", f"time.end={end}", "--set", "output.every=0", *small]
 
 
@@ -37,7 +42,7 @@ def test_a_phalanx_scenario_on_a_big_mesh_is_run_on_the_draft_mesh():
     assert not any(a.startswith("geometry.") for a in short(SCENARIOS / "phalanx_set2_draft.toml"))
 
 
-BIG = [p for p in FILES if "geometry.refinement=0" in short(p)]
+BIG = [p for p in FILES if on_big_mesh(p)]
 
 
 @pytest.mark.parametrize("path", BIG, ids=[p.stem for p in BIG])
