@@ -11,8 +11,13 @@ env:            ## build (once) and check the FEniCSx 0.9 environment
 run:            ## the main job (SCENARIO=...)
 	$(FENICSX) poroframe run $(SCENARIO) --overwrite $(if $(OUT),--out $(OUT))
 
+# make test's pytest-xdist workers (TEST_JOBS=1: one process, no xdist). The 2-rank tests run one
+# at a time on one worker (tests/conftest.py), the others share both.
+TEST_JOBS ?= 2
+XDIST     = $(if $(filter-out 0 1,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadgroup)
+
 test:           ## unit, verification and 2-rank MPI tests
-	$(FENICSX) python3 -m pytest -q -p no:cacheprovider --durations=15 $(PYTEST_ARGS)
+	$(FENICSX) python3 -m pytest -q -p no:cacheprovider --durations=15 $(XDIST) $(PYTEST_ARGS)
 
 bench:          ## benchmarks (long): CSV + PNG under benchmarks/results/
 	$(FENICSX) python3 -m pytest -q -p no:cacheprovider -m benchmark -o addopts="" benchmarks $(PYTEST_ARGS)

@@ -25,5 +25,6 @@ dependencies:
   - salib=1.6
   - pytest
   - pytest-timeout
+  - pytest-xdist
   - pip
   - setuptools

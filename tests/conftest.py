@@ -1,17 +1,55 @@
-"""Shared test hooks: lines tests report into the run's closing summary (e.g. the Slurm tests'
-array sizes, resubmissions and wall times), so that a CI log shows them."""
+"""Shared test hooks.
+
+- Lines tests report into the run's closing summary (e.g. the Slurm tests' array sizes,
+  resubmissions and wall times), so that a CI log shows them. They travel on the test's report
+  (``user_properties``), so that they reach the summary from pytest-xdist's workers too.
+- Under ``pytest -n 2 --dist loadgroup`` (``make test``): the tests that start 2 MPI ranks (marker
+  ``mpi``) run one after another on one worker, and the Slurm tests (one local cluster per
+  session) on one worker; every other module runs whole on one worker (its module-scoped
+  fixtures, some of them whole calibrations, are computed once), the modules shared between the
+  two workers (pytest-xdist hands the groups out largest first, a worker takes the next when it
+  has two tests left). So at most three processes run on the two cores, never two 2-rank runs at
+  once. MPI ranks there yield the core when they wait (``OMPI_MCA_mpi_yield_when_idle``) instead
+  of spinning on it.
+"""
 
 from __future__ import annotations
+
+import os
 
 import pytest
 
 REPORTED: list[str] = []
 
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("OMPI_MCA_mpi_yield_when_idle", "1")
+
 
 @pytest.fixture
-def report():
+def report(request):
     """``report(line)``: a line for the test run's summary ("reported by the tests")."""
-    return REPORTED.append
+    return lambda line: request.node.user_properties.append(("reported", str(line)))
+
+
+def group_of(item) -> str:
+    """The pytest-xdist group a test runs in: ``mpi``, ``slurm`` or its module."""
+    if "slurm_cluster" in getattr(item, "fixturenames", ()):
+        return "slurm"
+    if item.get_closest_marker("mpi"):
+        return "mpi"
+    return item.nodeid.split("::")[0]
+
+
+@pytest.hookimpl(tryfirst=True)      # before pytest-xdist reads the groups from the marks
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if not item.get_closest_marker("xdist_group"):
+            item.add_marker(pytest.mark.xdist_group(group_of(item)))
+
+
+def pytest_runtest_logreport(report):
+    if report.when == "call" or (report.when == "setup" and report.outcome != "passed"):
+        REPORTED.extend(value for key, value in report.user_properties if key == "reported")
 
 
 def pytest_terminal_summary(terminalreporter):

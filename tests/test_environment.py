@@ -6,6 +6,7 @@ from pathlib import Path
 
 import dolfinx
 import numpy as np
+import pytest
 
 from poroframe.environment import blas_vendor, loaded_blas, versions
 
@@ -42,6 +43,7 @@ def _poisson_script() -> str:
     return (HERE / "mpi_poisson.py").read_text()
 
 
+@pytest.mark.mpi
 def test_poisson_two_ranks_equals_serial(tmp_path):
     """Same discrete solution (its L2 norm and point values) on 1 and 2 MPI ranks."""
     script = HERE / "mpi_poisson.py"

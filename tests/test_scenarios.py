@@ -2,7 +2,8 @@
 same probes to 1e-8 relative; one on a mesh bigger than the draft phalanx mesh runs its own scheme,
 solver and outputs on the draft mesh (20 steps of the study's refined mesh on 1 and 2 ranks take
 minutes), and is validated as shipped, its mesh file included. Scenarios whose short runs are the
-same (a quick variant's, on the draft mesh, is its set's) are run once."""
+same (a quick variant's, on the draft mesh, is its set's) are run once; the Terzaghi column, whose
+full protocol is run on 1 and 2 ranks below, is not run short as well."""
 
 import json
 
@@ -82,11 +83,13 @@ def distinct(files):
     return out
 
 
-RUN = distinct(FILES)
+FULL_PROTOCOL = SCENARIOS / "terzaghi_column.toml"   # its whole protocol: test_terzaghi_full_protocol_...
+RUN = [p for p in distinct(FILES) if p != FULL_PROTOCOL]
 
 
-def test_only_identical_short_runs_are_left_out():
-    left_out = sorted(p.stem for p in set(FILES) - set(RUN))
+def test_only_identical_short_runs_and_the_full_protocol_run_are_left_out():
+    assert FULL_PROTOCOL in FILES and FULL_PROTOCOL not in RUN
+    left_out = sorted(p.stem for p in set(FILES) - set(RUN) - {FULL_PROTOCOL})
     assert left_out == ["phalanx_set1_quick", "phalanx_set2_quick", "phalanx_set3_quick"]
     for stem in left_out:
         twin = SCENARIOS / (stem.removesuffix("_quick") + ".toml")
@@ -110,7 +113,7 @@ def test_terzaghi_full_protocol_one_and_two_ranks(tmp_path):
     results = []
     for ranks in (1, 2):
         out = tmp_path / f"r{ranks}"
-        r = run_cli(["run", SCENARIOS / "terzaghi_column.toml", "--out", out, "--quiet",
+        r = run_cli(["run", FULL_PROTOCOL, "--out", out, "--quiet",
                      "--set", "output.every=0"], ranks=ranks)
         assert r.returncode == 0, r.stderr[-3000:]
         results.append(read_probes(out))

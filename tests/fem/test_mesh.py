@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import pytest
 
 SCRIPT = """
 import numpy as np
@@ -21,6 +22,7 @@ if MPI.COMM_WORLD.rank == 0:
 """
 
 
+@pytest.mark.mpi
 def test_bounding_box_is_the_whole_mesh_on_every_rank():
     """On 2 ranks each rank holds part of the nodes; the box is the whole mesh's on both (the
     pickled allreduce of arrays it used before raised there, breaking slices on 2 ranks)."""

@@ -66,6 +66,7 @@ def test_a_failed_step_is_retried_with_a_shorter_step(tmp_path):
     assert len(read_probes(tmp_path / "f")["time"]) >= 1       # what was computed is kept
 
 
+@pytest.mark.mpi
 @pytest.mark.parametrize("preset", ["chord", "fieldsplit"])
 def test_presets_on_two_ranks(tmp_path, direct, preset):
     _, ref = direct

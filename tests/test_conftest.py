@@ -1,0 +1,38 @@
+"""tests/conftest.py under pytest-xdist, as ``make test`` runs it: the group each test runs in, and a
+line a test reports reaching the summary from a worker."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).parent
+
+TESTS = '''
+import pytest
+
+@pytest.mark.mpi
+def test_two_ranks(report):
+    report("reported from a worker")
+
+def test_one():
+    pass
+
+def test_two():
+    pass
+'''
+
+
+def test_groups_and_reported_lines_under_two_workers(tmp_path):
+    (tmp_path / "conftest.py").write_text((HERE / "conftest.py").read_text())
+    (tmp_path / "test_a.py").write_text(TESTS)
+    (tmp_path / "pytest.ini").write_text("[pytest]\nmarkers =\n    mpi: runs a command under mpirun -n 2\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    p = subprocess.run([sys.executable, "-m", "pytest", "-n", "2", "--dist", "loadgroup", "-v",
+                        "-p", "no:cacheprovider", str(tmp_path)],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-2000:]
+    assert "test_a.py::test_two_ranks@mpi" in p.stdout          # the 2-rank tests' one group
+    assert "test_a.py::test_one@test_a.py" in p.stdout          # the others: their module's
+    assert "test_a.py::test_two@test_a.py" in p.stdout
+    assert "reported from a worker" in p.stdout.split("reported by the tests", 1)[-1]
