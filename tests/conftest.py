@@ -10,12 +10,13 @@
   two workers (pytest-xdist hands the groups out largest first, a worker takes the next when it
   has two tests left). So at most three processes run on the two cores, never two 2-rank runs at
   once. MPI ranks there yield the core when they wait (``OMPI_MCA_mpi_yield_when_idle``) instead
-  of spinning on it.
+  of spinning on it, and each worker has its own JIT cache (below).
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -23,6 +24,12 @@ REPORTED: list[str] = []
 
 if os.environ.get("PYTEST_XDIST_WORKER"):
     os.environ.setdefault("OMPI_MCA_mpi_yield_when_idle", "1")
+    # One JIT cache per worker (set before any test module imports dolfinx, which reads it then;
+    # the runs a test starts inherit it): FFCx's cache is safe only between processes that take
+    # poroframe's lock (poroframe.fem.compilation), and tests also compile through DOLFINx
+    # directly; two workers compiling one form into an empty cache at once fail.
+    _cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    os.environ["XDG_CACHE_HOME"] = str(_cache / "poroframe-tests" / os.environ["PYTEST_XDIST_WORKER"])
 
 
 @pytest.fixture

@@ -1,10 +1,12 @@
-"""tests/conftest.py under pytest-xdist, as ``make test`` runs it: the group each test runs in, and a
-line a test reports reaching the summary from a worker."""
+"""tests/conftest.py under pytest-xdist, as ``make test`` runs it: the group each test runs in, a
+line a test reports reaching the summary from a worker, and each worker's own JIT cache."""
 
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 HERE = Path(__file__).parent
 
@@ -36,3 +38,12 @@ def test_groups_and_reported_lines_under_two_workers(tmp_path):
     assert "test_a.py::test_one@test_a.py" in p.stdout          # the others: their module's
     assert "test_a.py::test_two@test_a.py" in p.stdout
     assert "reported from a worker" in p.stdout.split("reported by the tests", 1)[-1]
+
+
+def test_each_worker_compiles_into_its_own_jit_cache():
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if not worker:
+        pytest.skip("not under pytest-xdist (TEST_JOBS=1): one process, one cache")
+    from dolfinx import jit
+
+    assert Path(jit.get_options()["cache_dir"]).parts[-3:] == ("poroframe-tests", worker, "fenics")
