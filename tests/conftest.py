@@ -27,7 +27,8 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     # One JIT cache per worker (set before any test module imports dolfinx, which reads it then;
     # the runs a test starts inherit it): FFCx's cache is safe only between processes that take
     # poroframe's lock (poroframe.fem.compilation), and tests also compile through DOLFINx
-    # directly; two workers compiling one form into an empty cache at once fail.
+    # directly; two workers compiling one form into an empty cache at once fail. XDG_CACHE_HOME
+    # moves the workers' other caches (matplotlib's) with it: DOLFINx has no variable of its own.
     _cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     os.environ["XDG_CACHE_HOME"] = str(_cache / "poroframe-tests" / os.environ["PYTEST_XDIST_WORKER"])
 
