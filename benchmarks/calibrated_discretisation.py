@@ -1,0 +1,329 @@
+"""The calibrated model (the main job's) on its discretisations: how far each is from the finest
+and what its fit to the 44 LDF recordings becomes there (issue 18); resumable across sessions.
+
+    bin/fenicsx python3 -m benchmarks.calibrated_discretisation run [--configs fit draft quick defaults]
+        [--work DIR] [--budget-minutes M]
+    bin/fenicsx python3 -m benchmarks.calibrated_discretisation report [--results DIR] [--out FILE]
+
+Why. ``scenarios/phalanx_calibrated.toml`` (the model of the main job, oxygen_phalanx.toml) holds the
+values that ``scenarios/calibrations/phalanx_all_tone_stage2.toml`` fitted on its reduced
+configuration (the generated mesh at half resolution, backward Euler at Δt = 1 s, the geometry
+lagged), and the main job runs it on the draft discretisation. For the study's Set2 mechanics the
+draft is 7.3 %-points RMS from the converged reference; moving the main job to a finer
+discretisation is only right if the fit still holds there. This benchmark runs the calibrated model,
+as fitted, on each discretisation (``CONFIGS``) and reports, per configuration:
+
+- the fit's own metric against the median of the 44 recordings (the calibration's target and
+  window: RMSE in %-points and the fraction of the time inside the interquartile band), so the
+  ``fit`` row reproduces the fit's archived RMSE (a check that this is the fitted model);
+- ``ldf_pct`` and ``pO2_mean_ldf`` against the finest configuration run (``defaults``: the study's
+  refined mesh with the shipped phalanx steps, 0.19 %-points RMS from the 237k-cell reference for
+  Set2's mechanics, docs/accuracy.md), RMS and max over the full protocol;
+- cells, ranks, steps, wall time and peak memory.
+
+The discretisation of ``quick`` and ``defaults`` is read from the shipped scenarios
+(``phalanx_set2_quick.toml``, ``phalanx_set2.toml``): their ``[geometry]``, ``[time]`` and
+``[solver]`` keys (and ``[checkpoint]``'s) that differ from the calibrated model's are passed as ``--set``. Fields and plots
+are off (``OUTPUT_OFF``). Each run is a ``poroframe run`` subprocess in ``WORK/<config>``
+(default /tmp/poroframe-calibrated-discretisation); an interrupted one (a good checkpoint, no
+completed run.json) continues with ``poroframe run --resume``; at the end of ``--budget-minutes`` the
+running one is stopped after its step, checkpointed (SIGUSR1, as benchmarks/space_time.py), and
+the driver exits 3. A completed run's probes (``KEPT``) and statistics are copied to
+``RESULTS/<config>.csv`` and ``.json`` (default benchmarks/results/calibrated_discretisation/); the
+report reads those only and writes ``calibrated_discretisation.md`` beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from benchmarks.space_time import (Stopper, _detach, _json, append_segment, errors_against, read_probes,
+                                   resume_command, segment_log, write_probes)
+from poroframe.checkpoint_format import Found, newest_good
+from poroframe.core import scenario as sc
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "phalanx_calibrated.toml"
+CALIBRATION = ROOT / "scenarios" / "calibrations" / "phalanx_all_tone_stage2.toml"
+RESULTS = ROOT / "benchmarks" / "results" / "calibrated_discretisation"
+WORK = Path("/tmp/poroframe-calibrated-discretisation")
+FIT_RMSE = 12.4                  # %-points: the fit's RMSE against the median (phalanx_calibrated.toml)
+OUTPUT_OFF = ("output.every=0", "output.plot=false", "output.fields=[]")
+DISCRETISATION_TABLES = ("geometry", "time", "solver", "checkpoint")   # checkpoint: how often a long run can resume
+KEPT = ("time", "ldf_pct", "pO2_mean_ldf", "tone_signal_ldf", "hypoxic_volume")
+FINEST = "defaults"
+PATH_KEYS = ("geometry.mesh_file",)
+
+
+@dataclass(frozen=True)
+class Config:
+    """One discretisation of the calibrated model.
+
+    Attributes:
+        name: its name (the run's folder and result files).
+        what: one line for the report.
+        source: the shipped scenario (scenarios/) whose discretisation it takes, or "" for the
+            calibration's reduced configuration (``fit``) or the model's own (``draft``).
+        ranks: MPI ranks.
+    """
+
+    name: str
+    what: str
+    source: str
+    ranks: int
+
+
+CONFIGS = (
+    Config("fit", "the fit's reduced configuration: generated mesh at half resolution, BE, Δt = 1 s, geometry lagged", "", 1),
+    Config("draft", "the main job's today: the draft (generated 1,733 cells, BE, Δt = 1 s, geometry lagged)", "", 1),
+    Config("quick", "the quick phalanx discretisation (phalanx_set2_quick.toml: R3, 9,488 cells, probe control 0.05, fixed point)",
+           "phalanx_set2_quick.toml", 2),
+    Config("defaults", "the phalanx sets' default (phalanx_set2.toml: the refined mesh, 35,481 cells, probe control 0.05, fixed point)",
+           "phalanx_set2.toml", 2),
+)
+BY_NAME = {c.name: c for c in CONFIGS}
+
+
+# ---------------------------------------------------------------- overrides (pure)
+
+def discretisation_overrides(model: Mapping, source: Mapping, folder: Path,
+                             tables: Sequence[str] = DISCRETISATION_TABLES) -> list[str]:
+    """``--set`` overrides that give ``model`` (a resolved scenario) the discretisation of ``source``
+    (a resolved scenario of ``folder``): each key of ``tables`` whose value in ``source`` differs from
+    the model's. A key the source leaves out keeps the model's value. A file path (``PATH_KEYS``) is
+    made absolute from ``folder``: a ``--set`` path is read from the current folder."""
+    out = []
+    for table in tables:
+        mine, theirs = model.get(table, {}), source.get(table, {})
+        for key in sorted(theirs):
+            value = theirs[key]
+            if f"{table}.{key}" in PATH_KEYS and value and not Path(value).is_absolute():
+                value = str((folder / value).resolve())
+            if mine.get(key) != theirs[key]:
+                out.append(f"{table}.{key}={sc.toml_value(value)}")
+    return out
+
+
+def fit_overrides() -> list[str]:
+    """The calibration's own ``set`` list: its reduced configuration."""
+    return list(sc.read_toml(CALIBRATION)["calibration"]["set"])
+
+
+def overrides_of(config: Config) -> list[str]:
+    """The ``--set`` list of a configuration's run of the calibrated model."""
+    if config.name == "fit":
+        return fit_overrides()
+    extra = [] if not config.source else discretisation_overrides(
+        sc.read_toml(SCENARIO), sc.read_toml(ROOT / "scenarios" / config.source), ROOT / "scenarios")
+    return [*extra, *OUTPUT_OFF]
+
+
+# ---------------------------------------------------------------- running
+
+def state_of(config: Config, work: Path, results: Path) -> str:
+    """``done`` (in RESULTS), ``failed`` (recorded so), ``collect`` (completed in WORK),
+    ``resume`` (a good checkpoint), ``new``."""
+    recorded = _json(results / f"{config.name}.json")
+    if recorded is not None:
+        return "done" if recorded.get("status") == "completed" else "failed"
+    d = work / config.name
+    if (_json(d / "run.json") or {}).get("status") == "completed":
+        return "collect"
+    return "resume" if isinstance(newest_good(d), Found) else "new"
+
+
+def command(config: Config, d: Path, resume: bool) -> list[str]:
+    if resume:
+        return resume_command(d, config.ranks, [])
+    cmd = [sys.executable, "-m", "poroframe.cli", "run", str(SCENARIO), "--quiet", "--overwrite", "--out", str(d)]
+    for s in overrides_of(config):
+        cmd += ["--set", s]
+    return ["mpirun", "-n", str(config.ranks), *cmd] if config.ranks > 1 else cmd
+
+
+def execute(config: Config, work: Path, resume: bool, deadline: float, stopper: Stopper, grace_s: float) -> int:
+    """One segment of a configuration's run, stopped (checkpointed) at ``deadline``; exit status."""
+    d = work / config.name
+    work.mkdir(parents=True, exist_ok=True)
+    cmd = command(config, d, resume)
+    t0 = _time.monotonic()
+    with open(work / f"{config.name}.driver.log", "a") as log:
+        log.write(f"\n$ {' '.join(cmd)}\n")
+        log.flush()
+        stopper.child = proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                                preexec_fn=_detach, env=dict(os.environ, OMP_NUM_THREADS="1"))
+        signalled = None
+        while proc.poll() is None:
+            now = _time.monotonic()
+            if signalled is None and (now >= deadline or stopper.requested):
+                stopper.stop_child()
+                signalled = now
+            elif signalled is not None and now - signalled > grace_s:
+                os.killpg(proc.pid, signal.SIGKILL)      # every rank: the process group
+                proc.wait()
+            _time.sleep(0.5)
+        stopper.child = None
+    if d.exists():
+        append_segment(d, _json(d / "run.json") or {}, _time.monotonic() - t0, proc.returncode)
+    return proc.returncode
+
+
+def collect(config: Config, work: Path, results: Path) -> dict:
+    """Copy a finished run's probes (``KEPT``) and statistics to RESULTS."""
+    d = work / config.name
+    info = _json(d / "run.json") or {"status": "failed", "message": "no run.json"}
+    s = info.get("statistics", {})
+    segments = segment_log(d)
+    peaks = [g["peak_memory_mb"] for g in segments if g.get("peak_memory_mb")] + [s.get("peak_memory_mb") or 0]
+    record = {"config": config.name, "what": config.what, "ranks": config.ranks, "overrides": overrides_of(config),
+              "status": info.get("status"), "message": (info.get("message") or "")[:300],
+              "cells": info.get("cells"), "dofs": info.get("dofs"), "mesh": info.get("mesh"),
+              "steps": s.get("steps"), "rejected_steps": s.get("rejected_steps"),
+              "newton_iterations": s.get("newton_iterations"),
+              "wall_time_s": round((s.get("wall_time_before_s") or 0.0) + (s.get("wall_time_s") or 0.0), 3),
+              "segments": max(len(segments), 1), "peak_memory_mb": max(peaks),
+              "host": info.get("host"), "finished": info.get("finished"), "versions": info.get("versions")}
+    results.mkdir(parents=True, exist_ok=True)
+    if record["status"] == "completed":
+        write_probes(results / f"{config.name}.csv", read_probes(d / "probes.csv", KEPT))
+    (results / f"{config.name}.json").write_text(json.dumps(record, indent=1, default=str) + "\n")
+    return record
+
+
+def cmd_run(args) -> int:
+    work, results = Path(args.work), Path(args.results)
+    deadline = _time.monotonic() + (args.budget_minutes * 60.0 if args.budget_minutes else math.inf)
+    left = []
+    with Stopper() as stopper:
+        for config in (BY_NAME[n] for n in args.configs):
+            state = state_of(config, work, results)
+            if state in ("done", "failed"):
+                print(f"{config.name}: {state}", flush=True)
+                continue
+            if state != "collect":
+                if stopper.requested or _time.monotonic() >= deadline:
+                    left.append(config.name)
+                    continue
+                print(f"{config.name}: {'resumed' if state == 'resume' else 'started'} on {config.ranks} rank(s)", flush=True)
+                execute(config, work, state == "resume", deadline, stopper, args.grace_s)
+                if (_json(work / config.name / "run.json") or {}).get("status") != "completed":
+                    if isinstance(newest_good(work / config.name), Found) and (stopper.requested or _time.monotonic() >= deadline):
+                        left.append(config.name)       # stopped, checkpointed: the next session resumes it
+                        continue
+            record = collect(config, work, results)
+            print(f"{config.name}: {record['status']}, {record['wall_time_s']:.0f} s, {record['cells']} cells", flush=True)
+    if left:
+        print(f"left to run: {', '.join(left)}", flush=True)
+    return 3 if left else 0
+
+
+# ---------------------------------------------------------------- report
+
+def fit_metrics(probes: Mapping[str, np.ndarray]) -> dict:
+    """The calibration's metrics of a run's ldf_pct against its target (RMSE, time inside the IQR)."""
+    from poroframe.studies.calibration import load, metrics, target, weights
+
+    cal = load(CALIBRATION)
+    tg = target(cal)
+    shift = float(sc.read_toml(SCENARIO)["time"].get("stabilisation", 0.0))
+    t, y = np.asarray(probes["time"]) - shift, np.asarray(probes["ldf_pct"])
+    ok = np.isfinite(y)
+    m = metrics(t[ok], y[ok], tg, weights(cal, tg), cal.kind)
+    return {"rmse": m["rmse_pct_points"], "in_iqr": m["fraction_in_iqr"], "recordings": tg.recordings}
+
+
+def rows_of(results: Path) -> list[dict]:
+    """One row per configuration with results: its record, its fit metrics and its errors against
+    the finest configuration (NaN until that has run)."""
+    probes = {c.name: read_probes(results / f"{c.name}.csv", KEPT) for c in CONFIGS if (results / f"{c.name}.csv").exists()}
+    finest = probes.get(FINEST)
+    rows = []
+    for c in CONFIGS:
+        record = _json(results / f"{c.name}.json")
+        if record is None:
+            continue
+        row = dict(record)
+        if c.name in probes:
+            row |= fit_metrics(probes[c.name])
+            for q in ("ldf_pct", "pO2_mean_ldf"):
+                rms, mx, _ = errors_against(finest, probes[c.name], q) if finest is not None else (math.nan, math.nan, 0)
+                row[f"{q}_rms"], row[f"{q}_max"] = rms, mx
+        rows.append(row)
+    return rows
+
+
+def _f(v, fmt: str) -> str:
+    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+
+
+def _error(row: Mapping, quantity: str, unit: str) -> str:
+    """``RMS (max) unit`` of a row's error in ``quantity``; empty without a finest run."""
+    rms, mx = row.get(f"{quantity}_rms"), row.get(f"{quantity}_max")
+    if row.get("config") == FINEST:
+        return "the reference"
+    return "" if not _f(rms, "{}") else f"{rms:.2f} ({mx:.2f}) {unit}"
+
+
+def report_md(rows: Sequence[Mapping]) -> str:
+    lines = ["# The calibrated model on its discretisations", "",
+             "Generated by `bin/fenicsx python3 -m benchmarks.calibrated_discretisation report` from the runs in",
+             "`benchmarks/results/calibrated_discretisation/` (how they were run: the module's docstring).",
+             f"`scenarios/phalanx_calibrated.toml` as fitted (its archived RMSE against the median: {FIT_RMSE} %-points),",
+             "full protocol. Fit: against the median of the recordings over the calibration's window. Errors:",
+             f"against `{FINEST}`, RMS (max) over t = 5–855 s. Wall times: this project's 2-core machine.", "",
+             "| config | discretisation | cells | ranks | steps | wall | peak memory | fit RMSE | inside IQR "
+             "| ldf_pct RMS (max) | pO2_mean_ldf RMS (max) |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|"]
+    for r in rows:
+        if r.get("status") != "completed":
+            lines.append(f"| {r['config']} | {r['what']} | | {r['ranks']} | | | | | | failed: {r.get('message', '')[:80]} | |")
+            continue
+        lines.append(
+            f"| {r['config']} | {r['what']} | {r['cells']:,} | {r['ranks']} | {r['steps']} | {r['wall_time_s']:,.0f} s "
+            f"| {r['peak_memory_mb']:,.0f} MB | {_f(r.get('rmse'), '{:.2f}')} | {_f(r.get('in_iqr'), '{:.0%}')} "
+            f"| {_error(r, 'ldf_pct', '%-points')} | {_error(r, 'pO2_mean_ldf', 'mmHg')} |")
+    missing = [c.name for c in CONFIGS if c.name not in {r["config"] for r in rows}]
+    if missing:
+        lines += ["", f"Not run yet: {', '.join(missing)}."]
+    return "\n".join(lines) + "\n"
+
+
+def cmd_report(args) -> dict:
+    rows = rows_of(Path(args.results))
+    out = Path(args.out) if args.out else Path(args.results) / "calibrated_discretisation.md"
+    out.write_text(report_md(rows))
+    print(out.read_text(), end="")
+    return {"rows": rows}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run the configurations (resumable)")
+    run.add_argument("--configs", nargs="+", choices=list(BY_NAME), default=list(BY_NAME))
+    run.add_argument("--work", default=str(WORK))
+    run.add_argument("--results", default=str(RESULTS))
+    run.add_argument("--budget-minutes", type=float, default=0.0, help="stop (checkpointed) after this long; 0: no limit")
+    run.add_argument("--grace-s", type=float, default=330.0, help="kill a stopped run that has not exited after this long")
+    rep = sub.add_parser("report", help="the table of the results")
+    rep.add_argument("--results", default=str(RESULTS))
+    rep.add_argument("--out")
+    args = parser.parse_args(argv)
+    return cmd_run(args) if args.command == "run" else cmd_report(args)
+
+
+if __name__ == "__main__":
+    out = main()
+    sys.exit(out if isinstance(out, int) else 0)

@@ -1,0 +1,62 @@
+"""benchmarks/calibrated_discretisation.py: its configurations are the shipped discretisations
+applied to the calibrated model, its ``fit`` configuration reproduces the fit's RMSE against the
+44 recordings (a real run, about 40 s), and the report of the committed results holds together."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from benchmarks import calibrated_discretisation as cd
+from poroframe.core import scenario as sc
+
+TABLES = ("geometry", "time", "solver")
+
+
+def test_overrides_are_the_keys_that_differ_with_paths_made_absolute(tmp_path):
+    model = {"geometry": {"mesh_file": "", "refinement": 0, "size_probe": 5e-4}, "time": {"dt": 1.0}}
+    source = {"geometry": {"mesh_file": "../m.msh", "refinement": 0}, "time": {"dt": 1.0, "adaptive": True}}
+    out = cd.discretisation_overrides(model, source, tmp_path / "scenarios")
+    assert out == [f'geometry.mesh_file="{(tmp_path / "m.msh").resolve()}"', "time.adaptive=true"]
+
+
+@pytest.mark.parametrize("name", ["quick", "defaults"])
+def test_a_configuration_is_the_shipped_discretisation_on_the_calibrated_model(name):
+    config = cd.BY_NAME[name]
+    raw, _ = sc.apply_overrides(sc.read_toml(cd.SCENARIO), cd.overrides_of(config))
+    shipped = sc.read_toml(cd.ROOT / "scenarios" / config.source)
+    for table in TABLES:
+        for key, value in shipped[table].items():
+            if key == "mesh_file" and value:
+                assert Path(raw[table][key]) == (cd.ROOT / "scenarios" / value).resolve()
+            else:
+                assert raw[table][key] == value, f"{table}.{key}"
+    assert raw["phases"] == sc.read_toml(cd.SCENARIO)["phases"]      # the calibrated model's values
+    assert raw["output"]["fields"] == [] and raw["output"]["plot"] is False
+
+
+def test_the_fit_configuration_is_the_calibrations_and_the_draft_the_main_jobs():
+    assert cd.overrides_of(cd.BY_NAME["fit"]) == list(sc.read_toml(cd.CALIBRATION)["calibration"]["set"])
+    assert cd.overrides_of(cd.BY_NAME["draft"]) == list(cd.OUTPUT_OFF)
+    main_job = sc.read_toml(cd.ROOT / "scenarios" / "oxygen_phalanx.toml")
+    model = sc.read_toml(cd.SCENARIO)
+    assert all(main_job[t] == model[t] for t in TABLES)
+
+
+def test_the_fit_configuration_reproduces_the_fits_rmse(tmp_path):
+    """The calibrated model on the calibration's reduced configuration, full protocol: its RMSE
+    against the median of the 44 recordings is the one the fit archived (12.4 %-points)."""
+    work, results = tmp_path / "work", tmp_path / "results"
+    assert cd.main(["run", "--configs", "fit", "--work", str(work), "--results", str(results)]) == 0
+    record = json.loads((results / "fit.json").read_text())
+    assert record["status"] == "completed" and record["steps"] == 855
+    assert cd.state_of(cd.BY_NAME["fit"], work, results) == "done"
+    rows = cd.main(["report", "--results", str(results)])["rows"]
+    assert [r["config"] for r in rows] == ["fit"]
+    assert rows[0]["rmse"] == pytest.approx(cd.FIT_RMSE, abs=0.05) and rows[0]["recordings"] == 44
+    assert math.isnan(rows[0]["ldf_pct_rms"])          # no finest run to compare with
+    text = (results / "calibrated_discretisation.md").read_text()
+    assert "Not run yet: draft, quick, defaults." in text
