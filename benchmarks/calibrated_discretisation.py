@@ -38,9 +38,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import signal
-import subprocess
 import sys
 import time as _time
 from dataclasses import dataclass
@@ -49,8 +46,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from benchmarks.space_time import (Stopper, _detach, _json, append_segment, errors_against, read_probes,
-                                   resume_command, segment_log, write_probes)
+from benchmarks.space_time import (Stopper, _json, append_segment, errors_against, read_probes, resume_command,
+                                   segment_log, watched, write_probes)
 from poroframe.checkpoint_format import Found, newest_good
 from poroframe.core import scenario as sc
 
@@ -159,25 +156,10 @@ def execute(config: Config, work: Path, resume: bool, deadline: float, stopper: 
     work.mkdir(parents=True, exist_ok=True)
     cmd = command(config, d, resume)
     t0 = _time.monotonic()
-    with open(work / f"{config.name}.driver.log", "a") as log:
-        log.write(f"\n$ {' '.join(cmd)}\n")
-        log.flush()
-        stopper.child = proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
-                                                preexec_fn=_detach, env=dict(os.environ, OMP_NUM_THREADS="1"))
-        signalled = None
-        while proc.poll() is None:
-            now = _time.monotonic()
-            if signalled is None and (now >= deadline or stopper.requested):
-                stopper.stop_child()
-                signalled = now
-            elif signalled is not None and now - signalled > grace_s:
-                os.killpg(proc.pid, signal.SIGKILL)      # every rank: the process group
-                proc.wait()
-            _time.sleep(0.5)
-        stopper.child = None
+    rc = watched(cmd, work / f"{config.name}.driver.log", deadline, stopper, grace_s)
     if d.exists():
-        append_segment(d, _json(d / "run.json") or {}, _time.monotonic() - t0, proc.returncode)
-    return proc.returncode
+        append_segment(d, _json(d / "run.json") or {}, _time.monotonic() - t0, rc)
+    return rc
 
 
 def collect(config: Config, work: Path, results: Path) -> dict:

@@ -767,7 +767,17 @@ def execute(run: Run, args, deadline: float, stopper: Stopper) -> int:
     scenario = ROOT / "scenarios" / BASE_SCENARIO.format(n=run.set)
     cmd = command(run, scenario, d, resume, args.checkpoint_steps, args.set or [])
     t0 = _time.monotonic()
-    with open(d.parent / f"{run.name}.driver.log", "a") as log:
+    rc = watched(cmd, d.parent / f"{run.name}.driver.log", deadline, stopper, args.grace_s)
+    if d.exists():
+        append_segment(d, _json(d / "run.json") or {}, _time.monotonic() - t0, rc)
+    return rc
+
+
+def watched(cmd: Sequence[str], log_path: Path, deadline: float, stopper: Stopper, grace_s: float) -> int:
+    """Run ``cmd`` (a run's segment) in its own process group, its output appended to ``log_path``;
+    STOP_SIGNAL at ``deadline`` (monotonic clock) or when the driver is stopped, SIGKILL of every
+    rank ``grace_s`` after that if it has not exited. Its exit status."""
+    with open(log_path, "a") as log:
         log.write(f"\n$ {' '.join(cmd)}\n")
         log.flush()
         stopper.child = proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
@@ -778,13 +788,11 @@ def execute(run: Run, args, deadline: float, stopper: Stopper) -> int:
             if signalled is None and (now >= deadline or stopper.requested):
                 stopper.stop_child()
                 signalled = now
-            elif signalled is not None and now - signalled > args.grace_s:
+            elif signalled is not None and now - signalled > grace_s:
                 os.killpg(proc.pid, signal.SIGKILL)      # every rank: the process group
                 proc.wait()
             _time.sleep(0.5)
         stopper.child = None
-    if d.exists():
-        append_segment(d, _json(d / "run.json") or {}, _time.monotonic() - t0, proc.returncode)
     return proc.returncode
 
 
