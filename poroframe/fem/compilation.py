@@ -4,11 +4,20 @@ the FFCx cache directory."""
 from __future__ import annotations
 
 import fcntl
+import json
 import os
+import socket
+import time
 from pathlib import Path
+from typing import Iterable, Mapping
 
 from dolfinx import jit as dolfinx_jit
 from mpi4py import MPI
+
+LOCK_NAME = "poroframe.lock"
+STALE_AFTER_S = 3600.0      # s: an unmarked module none of whose files changed for this long is a
+                            # killed compilation, whoever compiled it (FFCx compiles a form in seconds)
+CLOCK_SLACK_S = 2.0         # s: file times against the holder's start (file systems round mtimes)
 
 
 def jit(comm: MPI.Comm, compile_):
@@ -18,27 +27,88 @@ def jit(comm: MPI.Comm, compile_):
     DOLFINx compiles on rank 0 and then loads on the other ranks; FFCx marks a module being
     compiled by creating its ``.c`` file and waits (10 s by default) for a ``.c.cached`` marker
     that a process killed while compiling never writes. Here rank 0 holds an exclusive lock on
-    the cache directory while it compiles, so any ``.c`` without its marker found under the
-    lock is stale and removed; another job waits for the lock instead of timing out. The lock
-    dies with its process.
+    the cache directory while it compiles, and writes in the lock file who holds it and since when
+    (emptied when it is done). A job that takes the lock and finds a holder written there knows
+    that the holder died while compiling: the modules without a marker that it started are stale
+    and removed (:func:`stale_modules`), as is any module without a marker untouched for
+    ``STALE_AFTER_S``. A module another process is compiling without the lock (a plain DOLFINx
+    script sharing the cache) is left alone. Another job waits for the lock instead of timing out.
+    The lock dies with its process.
     """
     lock = _lock_cache() if comm.rank == 0 else None
     try:
         return compile_()
     finally:
         if lock is not None:
-            fcntl.flock(lock, fcntl.LOCK_UN)
-            lock.close()
+            _release(lock)
 
 
-def _lock_cache():
-    """Take the cache directory's exclusive lock (waiting for it) and remove stale modules."""
-    cache = Path(dolfinx_jit.get_options()["cache_dir"])
+def stale_modules(names: Iterable[str], mtime: Mapping[str, float], now: float,
+                  died_at: float | None = None, stale_after_s: float = STALE_AFTER_S) -> list[str]:
+    """The ``.c`` files of ``names`` (a cache directory's listing) that are killed compilations.
+
+    A ``.c`` with its ``.c.cached`` marker is compiled. One without is stale when every file of
+    its module (``mtime``: [s] of ``MODULE.*`` files) is older than ``stale_after_s``, or when it
+    changed after ``died_at`` [s], the start of a lock holder that died while compiling (so it
+    started it). Otherwise another process may be compiling it: it is kept.
+    """
+    names = set(names)
+    modules = {n[: -len(".c")] for n in names if n.endswith(".c") and n + ".cached" not in names}
+    newest: dict[str, float] = {}
+    for n, t in mtime.items():
+        stem = n.split(".", 1)[0]
+        if stem in modules:
+            newest[stem] = max(newest.get(stem, -float("inf")), t)
+    out = []
+    for m in sorted(modules):
+        t = newest.get(m, -float("inf"))
+        if now - t > stale_after_s or (died_at is not None and t >= died_at - CLOCK_SLACK_S):
+            out.append(m + ".c")
+    return out
+
+
+def _holder(text: str) -> dict | None:
+    """The holder record left in the lock file (None: empty, its holder finished)."""
+    if not text.strip():
+        return None
+    try:
+        record = json.loads(text)
+        return record if isinstance(record, dict) and isinstance(record.get("started"), (int, float)) else {"started": 0.0}
+    except ValueError:
+        return {"started": 0.0}      # torn by the death: every unmarked module is suspect
+
+
+def _lock_cache(cache: Path | None = None):
+    """Take the cache directory's exclusive lock (waiting for it), remove stale modules and write
+    this process in the lock file."""
+    cache = Path(cache if cache is not None else dolfinx_jit.get_options()["cache_dir"])
     cache.mkdir(parents=True, exist_ok=True)
-    lock = open(cache / "poroframe.lock", "w")
+    lock = open(cache / LOCK_NAME, "a+")
     fcntl.flock(lock, fcntl.LOCK_EX)
-    names = set(os.listdir(cache))       # one listing: the cache holds thousands of files
-    for name in names:
-        if name.endswith(".c") and name + ".cached" not in names:
-            (cache / name).unlink(missing_ok=True)
+    lock.seek(0)
+    died = _holder(lock.read())
+    names = os.listdir(cache)            # one listing: the cache holds thousands of files
+    suspects = {n[: -len(".c")] for n in names if n.endswith(".c") and n + ".cached" not in names}
+    mtime = {}
+    for n in names:
+        if n.split(".", 1)[0] in suspects:
+            try:
+                mtime[n] = os.stat(cache / n).st_mtime
+            except FileNotFoundError:
+                pass
+    for name in stale_modules(names, mtime, time.time(), None if died is None else float(died["started"])):
+        (cache / name).unlink(missing_ok=True)
+    lock.seek(0)
+    lock.truncate()
+    lock.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}))
+    lock.flush()
     return lock
+
+
+def _release(lock) -> None:
+    """Empty the holder record (this compilation finished) and release the lock."""
+    lock.seek(0)
+    lock.truncate()
+    lock.flush()
+    fcntl.flock(lock, fcntl.LOCK_UN)
+    lock.close()

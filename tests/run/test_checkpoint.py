@@ -8,6 +8,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -229,13 +230,19 @@ def test_jit_cache_with_concurrent_and_killed_compilations(tmp_path):
     assert_probes_equal(read_probes(tmp_path / "c0"), read_probes(tmp_path / "c1"), rtol=0)
     cache = tmp_path / "cache" / "fenics"
     markers = sorted(cache.glob("*.c.cached"))
-    assert markers
-    for marker in markers[:3]:          # as if killed while compiling these modules
-        marker.unlink()
-        for so in cache.glob(marker.name[: -len(".c.cached")] + "*.so"):
-            so.unlink()
+    assert len(markers) >= 3
+    now = time.time()
+    for i, marker in enumerate(markers[:3]):    # as if killed while compiling these modules:
+        marker.unlink()                         # two by a lock holder that died (its record is
+        for so in cache.glob(marker.name[: -len(".c.cached")] + "*.so"):   # left in the lock),
+            so.unlink()                         # one by any process, over an hour ago
+        stamp = now - 2 * 3600.0 if i == 2 else now
+        for f in cache.glob(marker.name[: -len(".c.cached")] + ".*"):
+            os.utime(f, (stamp, stamp))
+    (cache / "poroframe.lock").write_text(json.dumps({"pid": 1, "host": "dead", "started": now - 1.0}))
     p = subprocess.run(cmd(tmp_path / "c2"), cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
+    assert (cache / "poroframe.lock").read_text() == ""    # its holders finished
 
 
 # ----------------------------------------------------------------------------- units
