@@ -1,7 +1,7 @@
 """The calibrated model (the main job's) on its discretisations: how far each is from the finest
 and what its fit to the 44 LDF recordings becomes there (issue 18); resumable across sessions.
 
-    bin/fenicsx python3 -m benchmarks.calibrated_discretisation run [--configs fit draft quick defaults]
+    bin/fenicsx python3 -m benchmarks.calibrated_discretisation run [--configs fit draft ... defaults]
         [--work DIR] [--budget-minutes M]
     bin/fenicsx python3 -m benchmarks.calibrated_discretisation report [--results DIR] [--out FILE]
 
@@ -23,7 +23,10 @@ as fitted, on each discretisation (``CONFIGS``) and reports, per configuration:
 
 The discretisation of ``quick`` and ``defaults`` is read from the shipped scenarios
 (``phalanx_set2_quick.toml``, ``phalanx_set2.toml``): their ``[geometry]``, ``[time]`` and
-``[solver]`` keys (and ``[checkpoint]``'s) that differ from the calibrated model's are passed as ``--set``. Fields and plots
+``[solver]`` keys (and ``[checkpoint]``'s) that differ from the calibrated model's are passed as ``--set``.
+Two configurations split the draft-to-quick change into its parts: ``draft_steps`` (the draft's
+mesh, the defaults' steps and geometry fixed point) and ``quick_mesh`` (the quick mesh, the draft's
+steps), so that a refit can be run where the error is bought cheapest. Fields and plots
 are off (``OUTPUT_OFF``). Each run is a ``poroframe run`` subprocess in ``WORK/<config>``
 (default /tmp/poroframe-calibrated-discretisation); an interrupted one (a good checkpoint, no
 completed run.json) continues with ``poroframe run --resume``; at the end of ``--budget-minutes`` the
@@ -59,9 +62,11 @@ WORK = Path("/tmp/poroframe-calibrated-discretisation")
 FIT_RMSE = 12.4                  # %-points: the fit's RMSE against the median (phalanx_calibrated.toml)
 OUTPUT_OFF = ("output.every=0", "output.plot=false", "output.fields=[]")
 DISCRETISATION_TABLES = ("geometry", "time", "solver", "checkpoint")   # checkpoint: how often a long run can resume
+STEP_TABLES = ("time", "solver", "checkpoint")
 KEPT = ("time", "ldf_pct", "pO2_mean_ldf", "tone_signal_ldf", "hypoxic_volume")
 FINEST = "defaults"
 PATH_KEYS = ("geometry.mesh_file",)
+LEVELS = tuple(f"{what} {k}" for k in range(1, 5) for what in ("ischaemia", "hyperaemia"))   # the ldf target's
 
 
 @dataclass(frozen=True)
@@ -74,17 +79,24 @@ class Config:
         source: the shipped scenario (scenarios/) whose discretisation it takes, or "" for the
             calibration's reduced configuration (``fit``) or the model's own (``draft``).
         ranks: MPI ranks.
+        tables: the tables of ``source`` taken (the mesh alone: ``("geometry",)``; the steps alone:
+            ``STEP_TABLES``).
     """
 
     name: str
     what: str
     source: str
     ranks: int
+    tables: tuple[str, ...] = DISCRETISATION_TABLES
 
 
 CONFIGS = (
     Config("fit", "the fit's reduced configuration: generated mesh at half resolution, BE, Δt = 1 s, geometry lagged", "", 1),
     Config("draft", "the main job's today: the draft (generated 1,733 cells, BE, Δt = 1 s, geometry lagged)", "", 1),
+    Config("draft_steps", "the draft's mesh with the defaults' steps (probe control 0.05, fixed point)",
+           "phalanx_set2.toml", 1, STEP_TABLES),
+    Config("quick_mesh", "the quick mesh (R3, 9,488 cells) with the draft's steps (BE, Δt = 1 s, geometry lagged)",
+           "phalanx_set2_quick.toml", 2, ("geometry",)),
     Config("quick", "the quick phalanx discretisation (phalanx_set2_quick.toml: R3, 9,488 cells, probe control 0.05, fixed point)",
            "phalanx_set2_quick.toml", 2),
     Config("defaults", "the phalanx sets' default (phalanx_set2.toml: the refined mesh, 35,481 cells, probe control 0.05, fixed point)",
@@ -123,7 +135,7 @@ def overrides_of(config: Config) -> list[str]:
     if config.name == "fit":
         return fit_overrides()
     extra = [] if not config.source else discretisation_overrides(
-        sc.read_toml(SCENARIO), sc.read_toml(ROOT / "scenarios" / config.source), ROOT / "scenarios")
+        sc.read_toml(SCENARIO), sc.read_toml(ROOT / "scenarios" / config.source), ROOT / "scenarios", config.tables)
     return [*extra, *OUTPUT_OFF]
 
 
@@ -223,20 +235,31 @@ def fit_metrics(probes: Mapping[str, np.ndarray]) -> dict:
     t, y = np.asarray(probes["time"]) - shift, np.asarray(probes["ldf_pct"])
     ok = np.isfinite(y)
     m = metrics(t[ok], y[ok], tg, weights(cal, tg), cal.kind)
-    return {"rmse": m["rmse_pct_points"], "in_iqr": m["fraction_in_iqr"], "recordings": tg.recordings}
+    levels = {name: m[f"{name.replace(' ', '_')}_pct"] for name in LEVELS}
+    target_levels = {name: tg.levels[f"{name} of the median curve"] for name in LEVELS}
+    return {"rmse": m["rmse_pct_points"], "in_iqr": m["fraction_in_iqr"], "recordings": tg.recordings,
+            "levels": levels, "target_levels": target_levels}
+
+
+def reference_of(probes: Mapping) -> str | None:
+    """The configuration the others are compared with: ``FINEST``, or until it has run the finest
+    one that has (the last of ``CONFIGS``)."""
+    done = [c.name for c in CONFIGS if c.name in probes]
+    return FINEST if FINEST in done else (done[-1] if done else None)
 
 
 def rows_of(results: Path) -> list[dict]:
     """One row per configuration with results: its record, its fit metrics and its errors against
-    the finest configuration (NaN until that has run)."""
+    the reference (:func:`reference_of`)."""
     probes = {c.name: read_probes(results / f"{c.name}.csv", KEPT) for c in CONFIGS if (results / f"{c.name}.csv").exists()}
-    finest = probes.get(FINEST)
+    reference = reference_of(probes)
+    finest = probes.get(reference)
     rows = []
     for c in CONFIGS:
         record = _json(results / f"{c.name}.json")
         if record is None:
             continue
-        row = dict(record)
+        row = dict(record, reference=reference)
         if c.name in probes:
             row |= fit_metrics(probes[c.name])
             for q in ("ldf_pct", "pO2_mean_ldf"):
@@ -253,18 +276,20 @@ def _f(v, fmt: str) -> str:
 def _error(row: Mapping, quantity: str, unit: str) -> str:
     """``RMS (max) unit`` of a row's error in ``quantity``; empty without a finest run."""
     rms, mx = row.get(f"{quantity}_rms"), row.get(f"{quantity}_max")
-    if row.get("config") == FINEST:
+    if row.get("config") == row.get("reference"):
         return "the reference"
     return "" if not _f(rms, "{}") else f"{rms:.2f} ({mx:.2f}) {unit}"
 
 
 def report_md(rows: Sequence[Mapping]) -> str:
+    ref = rows[0]["reference"] if rows else None
     lines = ["# The calibrated model on its discretisations", "",
              "Generated by `bin/fenicsx python3 -m benchmarks.calibrated_discretisation report` from the runs in",
              "`benchmarks/results/calibrated_discretisation/` (how they were run: the module's docstring).",
              f"`scenarios/phalanx_calibrated.toml` as fitted (its archived RMSE against the median: {FIT_RMSE} %-points),",
              "full protocol. Fit: against the median of the recordings over the calibration's window. Errors:",
-             f"against `{FINEST}`, RMS (max) over t = 5–855 s. Wall times: this project's 2-core machine.", "",
+             f"against `{ref}`{'' if ref == FINEST else f' (the finest run so far; {FINEST} is to come)'}, RMS (max) over "
+             "t = 5–855 s. Wall times: this project's 2-core machine.", "",
              "| config | discretisation | cells | ranks | steps | wall | peak memory | fit RMSE | inside IQR "
              "| ldf_pct RMS (max) | pO2_mean_ldf RMS (max) |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---|---|"]
@@ -276,6 +301,13 @@ def report_md(rows: Sequence[Mapping]) -> str:
             f"| {r['config']} | {r['what']} | {r['cells']:,} | {r['ranks']} | {r['steps']} | {r['wall_time_s']:,.0f} s "
             f"| {r['peak_memory_mb']:,.0f} MB | {_f(r.get('rmse'), '{:.2f}')} | {_f(r.get('in_iqr'), '{:.0%}')} "
             f"| {_error(r, 'ldf_pct', '%-points')} | {_error(r, 'pO2_mean_ldf', 'mmHg')} |")
+    done = [r for r in rows if "levels" in r]
+    if done:
+        lines += ["", "Each cycle's ischaemia plateau and hyperaemia peak of ldf_pct [%] (the target kind's levels),",
+                  "and the same levels of the median curve the fit is against:", "",
+                  "| config | " + " | ".join(LEVELS) + " |", "|---|" + "---:|" * len(LEVELS)]
+        lines += [f"| {r['config']} | " + " | ".join(f"{r['levels'][n]:.1f}" for n in LEVELS) + " |" for r in done]
+        lines.append("| the median curve | " + " | ".join(f"{done[0]['target_levels'][n]:.1f}" for n in LEVELS) + " |")
     missing = [c.name for c in CONFIGS if c.name not in {r["config"] for r in rows}]
     if missing:
         lines += ["", f"Not run yet: {', '.join(missing)}."]

@@ -5,7 +5,6 @@ applied to the calibrated model, its ``fit`` configuration reproduces the fit's 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import pytest
@@ -38,6 +37,17 @@ def test_a_configuration_is_the_shipped_discretisation_on_the_calibrated_model(n
     assert raw["output"]["fields"] == [] and raw["output"]["plot"] is False
 
 
+def test_the_split_configurations_change_the_mesh_or_the_steps_only():
+    model = sc.read_toml(cd.SCENARIO)
+    steps, _ = sc.apply_overrides(model, cd.overrides_of(cd.BY_NAME["draft_steps"]))
+    mesh, _ = sc.apply_overrides(model, cd.overrides_of(cd.BY_NAME["quick_mesh"]))
+    defaults, quick = (sc.read_toml(cd.ROOT / "scenarios" / f) for f in ("phalanx_set2.toml", "phalanx_set2_quick.toml"))
+    assert steps["geometry"] == model["geometry"] and mesh["time"] == model["time"] and mesh["solver"] == model["solver"]
+    assert all(steps["time"][k] == v for k, v in defaults["time"].items())
+    assert all(steps["solver"][k] == v for k, v in defaults["solver"].items())
+    assert all(mesh["geometry"][k] == v for k, v in quick["geometry"].items())
+
+
 def test_the_fit_configuration_is_the_calibrations_and_the_draft_the_main_jobs():
     assert cd.overrides_of(cd.BY_NAME["fit"]) == list(sc.read_toml(cd.CALIBRATION)["calibration"]["set"])
     assert cd.overrides_of(cd.BY_NAME["draft"]) == list(cd.OUTPUT_OFF)
@@ -57,6 +67,6 @@ def test_the_fit_configuration_reproduces_the_fits_rmse(tmp_path):
     rows = cd.main(["report", "--results", str(results)])["rows"]
     assert [r["config"] for r in rows] == ["fit"]
     assert rows[0]["rmse"] == pytest.approx(cd.FIT_RMSE, abs=0.05) and rows[0]["recordings"] == 44
-    assert math.isnan(rows[0]["ldf_pct_rms"])          # no finest run to compare with
+    assert rows[0]["reference"] == "fit" and rows[0]["ldf_pct_rms"] == 0.0   # the only run: its own reference
     text = (results / "calibrated_discretisation.md").read_text()
-    assert "Not run yet: draft, quick, defaults." in text
+    assert "Not run yet: draft, draft_steps, quick_mesh, quick, defaults." in text
