@@ -70,3 +70,33 @@ def test_the_fit_configuration_reproduces_the_fits_rmse(tmp_path):
     assert rows[0]["reference"] == "fit" and rows[0]["ldf_pct_rms"] == 0.0   # the only run: its own reference
     text = (results / "calibrated_discretisation.md").read_text()
     assert "Not run yet: draft, draft_steps, quick_mesh, quick, defaults." in text
+
+
+def test_the_steps_refit_runs_the_draft_steps_configuration_from_the_shipped_fit():
+    """scenarios/calibrations/phalanx_all_tone_steps.toml: its runs are the benchmark's
+    ``draft_steps`` configuration (checkpoints off, the tone's gate as fitted) and it starts from
+    the values phalanx_calibrated.toml ships."""
+    from poroframe.core.plugin import load_registry
+    from poroframe.studies.calibration import load
+    from poroframe.studies.ranges import scenario_value
+
+    registry = load_registry()
+    cal = load(cd.ROOT / "scenarios" / "calibrations" / "phalanx_all_tone_steps.toml", registry)
+    ignored = ("checkpoint.", "phases.vascular_tone.openness_exponent")
+    assert {s for s in cal.sets if not s.startswith(ignored)} == \
+        {s for s in cd.overrides_of(cd.BY_NAME["draft_steps"]) if not s.startswith(ignored)}
+    assert "checkpoint.every_steps=0" in cal.sets
+    shipped = sc.load(cd.SCENARIO, registry)
+    for p in cal.parameters:
+        assert p.nominal == scenario_value(shipped, p.key), p.name
+    assert cal.scenario == (cd.ROOT / "scenarios" / "phalanx_tone.toml").resolve()
+
+
+def test_the_committed_report_is_its_results():
+    """benchmarks/results/calibrated_discretisation/: the report is what its records give, and the
+    fit's configuration there reproduces the fit's RMSE."""
+    rows = cd.rows_of(cd.RESULTS)
+    assert (cd.RESULTS / "calibrated_discretisation.md").read_text() == cd.report_md(rows)
+    fit = next(r for r in rows if r["config"] == "fit")
+    assert fit["rmse"] == pytest.approx(cd.FIT_RMSE, abs=0.05)
+    assert all(r["status"] == "completed" for r in rows)
