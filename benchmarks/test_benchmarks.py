@@ -183,3 +183,16 @@ def test_solver_protocol_refined():
     assert r["status"] == "completed" and r["peak_memory_mb"] / r["ranks"] < 1000
     assert r["rmse_ldf_pct"] < 1.0
     assert r["wall_s"] < 600        # the issue's 10 minutes on 2 ranks, on the otherwise idle machine
+
+
+def test_calibrated_discretisation(tmp_path):
+    """The calibrated model on its discretisations (about 3 h on 2 cores, the refined mesh's run
+    most of it): the fit's configuration reproduces the fit, and the draft's steps, not its mesh,
+    carry most of the draft's error (benchmarks/results/calibrated_discretisation/)."""
+    from benchmarks import calibrated_discretisation as cd
+
+    results = tmp_path / "results"
+    assert cd.main(["run", "--work", str(tmp_path / "work"), "--results", str(results)]) == 0
+    rows = {r["config"]: r for r in cd.main(["report", "--results", str(results)])["rows"]}
+    assert abs(rows["fit"]["rmse"] - cd.FIT_RMSE) < 0.05
+    assert rows["draft_steps"]["ldf_pct_rms"] < rows["quick_mesh"]["ldf_pct_rms"]
