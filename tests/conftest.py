@@ -10,7 +10,8 @@
   two workers (pytest-xdist hands the groups out largest first, a worker takes the next when it
   has two tests left). So at most three processes run on the two cores, never two 2-rank runs at
   once. MPI ranks there yield the core when they wait (``OMPI_MCA_mpi_yield_when_idle``) instead
-  of spinning on it, and each worker has its own JIT cache (below).
+  of spinning on it, and each worker has its own JIT cache (below). A test that starts
+  ``mpirun -n 2`` without the ``mpi`` marker fails.
 """
 
 from __future__ import annotations
@@ -31,6 +32,41 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     # moves the workers' other caches (matplotlib's) with it: DOLFINx has no variable of its own.
     _cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     os.environ["XDG_CACHE_HOME"] = str(_cache / "poroframe-tests" / os.environ["PYTEST_XDIST_WORKER"])
+
+
+MPI_LAUNCHERS = ("mpirun", "mpiexec")
+
+
+def mpi_ranks(argv) -> int:
+    """The ranks a command starts: N of ``mpirun -n N ...`` (``-np``, ``--n``, ``--np`` too), else 1."""
+    argv = [str(a) for a in ([argv] if isinstance(argv, (str, bytes, os.PathLike)) else argv)]
+    if not argv or Path(argv[0].split()[0]).name not in MPI_LAUNCHERS:
+        return 1
+    for flag, value in zip(argv, argv[1:]):
+        if flag in ("-n", "-np", "--n", "--np") and value.isdigit():
+            return int(value)
+    return 1
+
+
+@pytest.fixture(autouse=True)
+def _mpi_runs_only_in_the_mpi_group(request, monkeypatch):
+    """A test not marked ``mpi`` that starts ``mpirun -n 2`` (or more) fails: unmarked, it would
+    run beside another worker's tests and oversubscribe the two cores. Checks the commands the
+    test's own process starts, not those its subprocesses start."""
+    if request.node.get_closest_marker("mpi"):
+        return
+    import subprocess
+
+    start = subprocess.Popen.__init__
+
+    def checked(self, *a, **kw):
+        args = a[0] if a else kw.get("args", ())
+        if mpi_ranks(args) > 1:
+            raise RuntimeError(f"{request.node.nodeid} starts {mpi_ranks(args)} MPI ranks "
+                               "but is not marked @pytest.mark.mpi (tests/conftest.py)")
+        start(self, *a, **kw)
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", checked)
 
 
 @pytest.fixture

@@ -40,6 +40,47 @@ def test_groups_and_reported_lines_under_two_workers(tmp_path):
     assert "reported from a worker" in p.stdout.split("reported by the tests", 1)[-1]
 
 
+UNMARKED = '''
+import subprocess
+
+import pytest
+
+def test_unmarked_two_ranks():
+    subprocess.run(["mpirun", "-n", "2", "true"])
+
+def test_unmarked_one_rank():
+    subprocess.run(["mpirun", "-n", "1", "--version"], capture_output=True)
+
+@pytest.mark.mpi
+def test_marked():
+    subprocess.run(["mpirun", "--version"], capture_output=True)
+'''
+
+
+def test_an_unmarked_test_starting_two_ranks_fails(tmp_path):
+    (tmp_path / "conftest.py").write_text((HERE / "conftest.py").read_text())
+    (tmp_path / "test_b.py").write_text(UNMARKED)
+    (tmp_path / "pytest.ini").write_text("[pytest]\nmarkers =\n    mpi: runs a command under mpirun -n 2\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    p = subprocess.run([sys.executable, "-m", "pytest", "-v", "-p", "no:cacheprovider", str(tmp_path)],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 1, p.stdout[-3000:]
+    assert "test_b.py::test_unmarked_two_ranks FAILED" in p.stdout
+    assert "starts 2 MPI ranks but is not marked @pytest.mark.mpi" in p.stdout
+    assert "test_b.py::test_unmarked_one_rank PASSED" in p.stdout
+    assert "test_b.py::test_marked PASSED" in p.stdout
+
+
+def test_mpi_ranks_reads_the_launch_line():
+    from tests.conftest import mpi_ranks
+
+    assert mpi_ranks(["mpirun", "-n", "2", "python3"]) == 2
+    assert mpi_ranks(["/usr/bin/mpiexec", "-np", "4", "x"]) == 4
+    assert mpi_ranks(["python3", "-n", "2"]) == 1
+    assert mpi_ranks("mpirun -n 2 x") == 1          # a shell string: not parsed (no shell=True here)
+    assert mpi_ranks(["mpirun", "x"]) == 1
+
+
 def test_each_worker_compiles_into_its_own_jit_cache():
     worker = os.environ.get("PYTEST_XDIST_WORKER")
     if not worker:
