@@ -52,8 +52,7 @@ def stale_modules(names: Iterable[str], mtime: Mapping[str, float], now: float,
     changed after ``died_at`` [s], the start of a lock holder that died while compiling (so it
     started it). Otherwise another process may be compiling it: it is kept.
     """
-    names = set(names)
-    modules = {n[: -len(".c")] for n in names if n.endswith(".c") and n + ".cached" not in names}
+    modules = unmarked(names)
     newest: dict[str, float] = {}
     for n, t in mtime.items():
         stem = n.split(".", 1)[0]
@@ -67,15 +66,22 @@ def stale_modules(names: Iterable[str], mtime: Mapping[str, float], now: float,
     return out
 
 
-def _holder(text: str) -> dict | None:
-    """The holder record left in the lock file (None: empty, its holder finished)."""
+def unmarked(names: Iterable[str]) -> set[str]:
+    """The modules of a cache listing whose ``.c`` has no ``.c.cached`` marker."""
+    names = set(names)
+    return {n[: -len(".c")] for n in names if n.endswith(".c") and n + ".cached" not in names}
+
+
+def _died_at(text: str) -> float | None:
+    """When the holder recorded in the lock file started [s] (None: empty, its holder finished; 0
+    for a record torn by its holder's death, so that every unmarked module is suspect)."""
     if not text.strip():
         return None
     try:
-        record = json.loads(text)
-        return record if isinstance(record, dict) and isinstance(record.get("started"), (int, float)) else {"started": 0.0}
-    except ValueError:
-        return {"started": 0.0}      # torn by the death: every unmarked module is suspect
+        started = json.loads(text).get("started")
+    except (ValueError, AttributeError):
+        return 0.0
+    return float(started) if isinstance(started, (int, float)) else 0.0
 
 
 def _lock_cache(cache: Path | None = None):
@@ -86,9 +92,9 @@ def _lock_cache(cache: Path | None = None):
     lock = open(cache / LOCK_NAME, "a+")
     fcntl.flock(lock, fcntl.LOCK_EX)
     lock.seek(0)
-    died = _holder(lock.read())
+    died_at = _died_at(lock.read())
     names = os.listdir(cache)            # one listing: the cache holds thousands of files
-    suspects = {n[: -len(".c")] for n in names if n.endswith(".c") and n + ".cached" not in names}
+    suspects = unmarked(names)
     mtime = {}
     for n in names:
         if n.split(".", 1)[0] in suspects:
@@ -96,7 +102,7 @@ def _lock_cache(cache: Path | None = None):
                 mtime[n] = os.stat(cache / n).st_mtime
             except FileNotFoundError:
                 pass
-    for name in stale_modules(names, mtime, time.time(), None if died is None else float(died["started"])):
+    for name in stale_modules(names, mtime, time.time(), died_at):
         (cache / name).unlink(missing_ok=True)
     lock.seek(0)
     lock.truncate()
