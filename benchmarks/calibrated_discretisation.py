@@ -49,8 +49,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from benchmarks.space_time import (Stopper, _json, append_segment, errors_against, read_probes, resume_command,
-                                   segment_log, watched, write_probes)
+from benchmarks.space_time import (Stopper, _json, _on_ranks, append_segment, errors_against, read_probes,
+                                   resume_command, segment_log, segment_totals, watched, write_probes)
 from poroframe.checkpoint_format import Found, newest_good
 from poroframe.core import scenario as sc
 
@@ -159,7 +159,7 @@ def command(config: Config, d: Path, resume: bool) -> list[str]:
     cmd = [sys.executable, "-m", "poroframe.cli", "run", str(SCENARIO), "--quiet", "--overwrite", "--out", str(d)]
     for s in overrides_of(config):
         cmd += ["--set", s]
-    return ["mpirun", "-n", str(config.ranks), *cmd] if config.ranks > 1 else cmd
+    return _on_ranks(cmd, config.ranks)
 
 
 def execute(config: Config, work: Path, resume: bool, deadline: float, stopper: Stopper, grace_s: float) -> int:
@@ -179,15 +179,12 @@ def collect(config: Config, work: Path, results: Path) -> dict:
     d = work / config.name
     info = _json(d / "run.json") or {"status": "failed", "message": "no run.json"}
     s = info.get("statistics", {})
-    segments = segment_log(d)
-    peaks = [g["peak_memory_mb"] for g in segments if g.get("peak_memory_mb")] + [s.get("peak_memory_mb") or 0]
     record = {"config": config.name, "what": config.what, "ranks": config.ranks, "overrides": overrides_of(config),
               "status": info.get("status"), "message": (info.get("message") or "")[:300],
               "cells": info.get("cells"), "dofs": info.get("dofs"), "mesh": info.get("mesh"),
               "steps": s.get("steps"), "rejected_steps": s.get("rejected_steps"),
               "newton_iterations": s.get("newton_iterations"),
-              "wall_time_s": round((s.get("wall_time_before_s") or 0.0) + (s.get("wall_time_s") or 0.0), 3),
-              "segments": max(len(segments), 1), "peak_memory_mb": max(peaks),
+              **segment_totals(info, segment_log(d)),
               "host": info.get("host"), "finished": info.get("finished"), "versions": info.get("versions")}
     results.mkdir(parents=True, exist_ok=True)
     if record["status"] == "completed":
@@ -206,16 +203,16 @@ def cmd_run(args) -> int:
             if state in ("done", "failed"):
                 print(f"{config.name}: {state}", flush=True)
                 continue
+            stopping = lambda: stopper.requested or _time.monotonic() >= deadline
             if state != "collect":
-                if stopper.requested or _time.monotonic() >= deadline:
+                if stopping():
                     left.append(config.name)
                     continue
                 print(f"{config.name}: {'resumed' if state == 'resume' else 'started'} on {config.ranks} rank(s)", flush=True)
                 execute(config, work, state == "resume", deadline, stopper, args.grace_s)
-                if (_json(work / config.name / "run.json") or {}).get("status") != "completed":
-                    if isinstance(newest_good(work / config.name), Found) and (stopper.requested or _time.monotonic() >= deadline):
-                        left.append(config.name)       # stopped, checkpointed: the next session resumes it
-                        continue
+                if stopping() and state_of(config, work, results) == "resume":
+                    left.append(config.name)           # stopped, checkpointed: the next session resumes it
+                    continue
             record = collect(config, work, results)
             print(f"{config.name}: {record['status']}, {record['wall_time_s']:.0f} s, {record['cells']} cells", flush=True)
     if left:

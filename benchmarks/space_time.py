@@ -625,21 +625,31 @@ def append_segment(d: Path, info: Mapping, wall_s: float, rc: int) -> None:
     (d / "driver.json").write_text(json.dumps({"segments": segs}, indent=1))
 
 
+def segment_totals(info: Mapping, segments: Sequence[Mapping]) -> dict:
+    """A run's totals over its segments (its run.json, the driver's segment log): wall time =
+    run.json's ``wall_time_before_s + wall_time_s`` (the work up to the last checkpoint plus the
+    last segment), the wall time all segments spent, their number, and the peak memory (the
+    maximum over segments, summed over ranks)."""
+    s = info.get("statistics", {})
+    peaks = [g["peak_memory_mb"] for g in segments if g.get("peak_memory_mb")] + [s.get("peak_memory_mb") or 0]
+    return {"wall_time_s": round((s.get("wall_time_before_s") or 0.0) + (s.get("wall_time_s") or 0.0), 3),
+            "wall_time_spent_s": round(sum(g.get("wall_time_s") or 0.0 for g in segments), 3),
+            "segments": max(len(segments), len(info.get("segments", []))),
+            "peak_memory_mb": max(peaks)}
+
+
 def summary(run: Run, info: Mapping, segments: Sequence[Mapping], is_reference: bool,
             loop_s: float | None = None) -> dict:
     """The committed statistics record of a run (from its run.json and the driver's segment log;
     ``loop_s``: the time loop's wall time, steps.csv's last ``wall_s``)."""
     s = info.get("statistics", {})
-    peaks = [g["peak_memory_mb"] for g in segments if g.get("peak_memory_mb")] + [s.get("peak_memory_mb") or 0]
     return {"set": run.set, "rung": run.rung, "dt": run.dt, "scheme": run.scheme, "ranks": run.ranks,
             "name": run.name, "is_reference": is_reference, "status": info.get("status"),
             "solver_preset": info.get("solver_preset"),
             "message": (info.get("message") or "")[:300], "cells": info.get("cells"),
             "vertices": info.get("vertices"), "dofs": info.get("dofs"), "mesh": info.get("mesh"),
-            "wall_time_s": round((s.get("wall_time_before_s") or 0.0) + (s.get("wall_time_s") or 0.0), 3),
-            "wall_time_spent_s": round(sum(g.get("wall_time_s") or 0.0 for g in segments), 3),
-            "segments": max(len(segments), len(info.get("segments", []))),
-            "peak_memory_mb": max(peaks), "steps": s.get("steps"), "rejected_steps": s.get("rejected_steps"),
+            **segment_totals(info, segments),
+            "steps": s.get("steps"), "rejected_steps": s.get("rejected_steps"),
             "newton_iterations": s.get("newton_iterations"), "linear_iterations": s.get("linear_iterations"),
             "factorisations": s.get("factorisations"), "loop_s": loop_s, "host": info.get("host"),
             "versions": info.get("versions"), "finished": info.get("finished")}
