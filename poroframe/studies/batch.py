@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import signal
@@ -12,7 +13,7 @@ from pathlib import Path
 from typing import Sequence
 
 from poroframe.core import scenario as sc
-from poroframe.errors import PoroframeError
+from poroframe.errors import PoroframeError, RunStopped
 
 STOP_SIGNALS = (signal.SIGUSR1, signal.SIGTERM)   # what poroframe run checkpoints and stops on
 
@@ -51,12 +52,17 @@ def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process:
     ``poroframe run`` subprocess (``ranks`` MPI ranks) or, with ``in_process``, in this process
     (no start-up cost, one at a time). A point that fails (a failed solve, values the scenario
     refuses) is recorded as ``failed`` with the message, never raised: the caller decides what a
-    failed point means for its estimator.
+    failed point means for its estimator. A run stopped by a signal (this process's, passed on:
+    :func:`stop_signals_forwarded`) returns ``interrupted`` and is started again next time; a
+    point asked to start after this process received one raises :class:`RunStopped`.
     """
     run_dir = Path(run_dir)
     status = status_of(run_dir)
     if status in ("completed", "failed"):
         return status
+    if _CHILDREN.received is not None:
+        raise RunStopped(f"{run_dir}: not started: this process received "
+                         f"{signal.Signals(_CHILDREN.received).name}")
     if run_dir.exists():
         shutil.rmtree(run_dir)          # killed half-way: start it again
     if in_process:
@@ -76,27 +82,82 @@ def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process:
             cmd = ["mpirun", "-n", str(ranks), *cmd]
         log_path = run_dir.with_name(run_dir.name + ".log")
         log_path.parent.mkdir(parents=True, exist_ok=True)
-        with open(log_path, "w") as log:
-            code = _run_forwarding_stop_signals(cmd, log)
+        with open(log_path, "w") as log, stop_signals_forwarded() as children:   # stop signals go on to it
+            code = children.reap(children.start(cmd, log))
+            signalled = children.received is not None
+        if code != 0 and status_of(run_dir) is None and signalled:
+            return "interrupted"        # the signal came before the run could catch it: run again
         if code != 0:                   # refused before it started (exit 2), or killed
             record_failure(run_dir, log_path.read_text()[-2000:])
     return status_of(run_dir) or "failed"
 
 
-def _run_forwarding_stop_signals(cmd: Sequence[str], log) -> int:
-    """Run ``cmd`` (output to ``log``); its exit status. Called in the main thread, SIGUSR1 and
-    SIGTERM received meanwhile (a batch system's wall-time warning) go on to it, so that the
-    run checkpoints and exits 3 instead of this process dying with the signal."""
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in STOP_SIGNALS:
-            previous[sig] = signal.signal(sig, lambda signum, frame: proc.send_signal(signum))
+class _Children:
+    """The runs this process has started and not yet reaped, and the stop signal it received.
+
+    Runs are started from the pool threads of a study; signals reach only the main thread. The
+    main thread's handler (installed by :func:`stop_signals_forwarded`) records the signal and
+    passes it on to every live run, so each checkpoints and exits 3; a run asked to start after
+    it is refused (:class:`RunStopped`), so the pool drains instead of starting new points.
+    """
+
+    def __init__(self):
+        self.lock = threading.RLock()   # re-entrant: the handler may interrupt the main thread holding it
+        self.live: set[subprocess.Popen] = set()
+        self.received: int | None = None
+        self.depth = 0                  # nesting of stop_signals_forwarded()
+        self.previous: dict = {}
+
+    def handle(self, signum, frame) -> None:
+        self.received = signum          # first: a run starting meanwhile is refused or signalled
+        with self.lock:
+            for proc in list(self.live):
+                if proc.poll() is None:
+                    proc.send_signal(signum)
+
+    def start(self, cmd: Sequence[str], log) -> subprocess.Popen:
+        with self.lock:
+            if self.received is not None:
+                raise RunStopped(f"{' '.join(cmd)}: not started: this process received "
+                                 f"{signal.Signals(self.received).name}")
+            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+            self.live.add(proc)
+            return proc
+
+    def reap(self, proc: subprocess.Popen) -> int:
+        try:
+            return proc.wait()
+        finally:
+            with self.lock:
+                self.live.discard(proc)
+
+
+_CHILDREN = _Children()
+
+
+@contextlib.contextmanager
+def stop_signals_forwarded(enabled: bool = True):
+    """While inside (entered in the main thread): SIGUSR1 and SIGTERM (a batch system's wall-time
+    warning, ``kill``) go on to every run started by :func:`run_point` from any thread, and no
+    new one starts; nested uses share the outermost's handlers. Outside the main thread, or not
+    ``enabled`` (points run on Slurm: a signal ends the waiting process, the jobs run on), it does
+    nothing (signals are the main thread's)."""
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield _CHILDREN
+        return
+    c = _CHILDREN
+    if c.depth == 0:
+        c.received = None
+        c.previous = {sig: signal.signal(sig, c.handle) for sig in STOP_SIGNALS}
+    c.depth += 1
     try:
-        return proc.wait()
+        yield c
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        c.depth -= 1
+        if c.depth == 0:
+            for sig, handler in c.previous.items():
+                signal.signal(sig, handler)
+            c.previous, c.received = {}, None
 
 
 def record_failure(run_dir: Path, message: str) -> None:

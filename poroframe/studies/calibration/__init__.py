@@ -8,9 +8,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from poroframe.core import scenario as sc
-from poroframe.errors import ScenarioError, SolveError
+from poroframe.errors import RunStopped, ScenarioError, SolveError
 from poroframe.run.output import atomic_write
-from poroframe.studies.batch import run_point, status_of
+from poroframe.studies.batch import run_point, status_of, stop_signals_forwarded
 from poroframe.studies.calibration.analysis import DETERMINED, metrics, uncertainty
 from poroframe.studies.calibration.evaluations import PENALTY, Evaluations, residuals_of, simulated, weights
 from poroframe.studies.calibration.file import Calibration, load
@@ -47,15 +47,16 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
         print(f"poroframe calibrate: {cal.table['optimiser']} of {', '.join(cal.names[i] for i in cal.free)} "
               f"against the median of {tg.recordings} recordings ({tg.label}), {len(tg.t)} samples over "
               f"[{tg.t[0]:g}, {tg.t[-1]:g}] s; {len(ev.index)} evaluations on disk", flush=True)
-    try:
-        z0 = to_z(cal.parameters, [p.nominal for p in cal.parameters])
-        best, starts = OPTIMISERS[cal.table["optimiser"]].run(ev, z0)
-        r = ev.residuals(best["z"])
-        J_all = jacobian(ev, best["z"], list(range(len(cal.parameters))), r)
-        compare_dirs = _run_compare(cal, out, registry)
-        ev.run_dir(z0)
-    finally:
-        ev.pool.shutdown(wait=True)
+    with stop_signals_forwarded(ev.slurm is None):   # SIGTERM/SIGUSR1: the runs stop, then this (exit 3)
+        try:
+            z0 = to_z(cal.parameters, [p.nominal for p in cal.parameters])
+            best, starts = OPTIMISERS[cal.table["optimiser"]].run(ev, z0)
+            r = ev.residuals(best["z"])
+            J_all = jacobian(ev, best["z"], list(range(len(cal.parameters))), r)
+            compare_dirs = _run_compare(cal, out, registry)
+            ev.run_dir(z0)
+        finally:
+            ev.pool.shutdown(wait=True, cancel_futures=True)
     wall = _time.perf_counter() - t0
     _log_session(out, wall, before, len(ev.index))
     if not any(status_of(out / "evals" / f"{i:05d}") == "completed" for i in ev.index.values()):
@@ -115,6 +116,10 @@ def _run_compare(cal: Calibration, out: Path, registry) -> list[Path]:
     jobs = cal.table["jobs"]
     dirs = [out / "compare" / c.stem for c in cal.compare]
     with ThreadPoolExecutor(max(jobs, 1)) as pool:
-        list(pool.map(lambda c, d: run_point(c, list(cal.sets), d, in_process=jobs == 0, ranks=cal.table["ranks"],
-                                             registry=registry), cal.compare, dirs))
+        statuses = list(pool.map(lambda c, d: run_point(c, list(cal.sets), d, in_process=jobs == 0,
+                                                        ranks=cal.table["ranks"], registry=registry),
+                                 cal.compare, dirs))
+    if "interrupted" in statuses:
+        raise RunStopped(f"a compare run in {out / 'compare'} was stopped by a signal; run the calibration "
+                         "again to go on")
     return dirs

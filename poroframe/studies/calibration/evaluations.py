@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from poroframe.core import scenario as sc
-from poroframe.errors import ScenarioError
+from poroframe.errors import RunStopped, ScenarioError
 from poroframe.run.output import atomic_write
 from poroframe.studies import overrides, scheduler
 from poroframe.studies.batch import message_of, run_point, status_of
@@ -114,8 +114,11 @@ class Evaluations:
             return future
 
     def _run(self, key, run_dir: Path) -> Path:
-        run_point(self.cal.scenario, self.sets(key), run_dir, in_process=self.cal.table["jobs"] == 0,
-                  ranks=self.cal.table["ranks"], registry=self.registry)
+        status = run_point(self.cal.scenario, self.sets(key), run_dir, in_process=self.cal.table["jobs"] == 0,
+                           ranks=self.cal.table["ranks"], registry=self.registry)
+        if status == "interrupted":     # stopped by a signal: not a result, never scored
+            raise RunStopped(f"evaluation {run_dir} stopped by a signal; run the calibration again to go on "
+                             "(it is started again)")
         return run_dir
 
     def run_dir(self, z) -> Path:

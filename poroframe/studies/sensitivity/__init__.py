@@ -12,9 +12,9 @@ from typing import Sequence
 
 import numpy as np
 
-from poroframe.errors import ScenarioError, SolveError
+from poroframe.errors import RunStopped, ScenarioError, SolveError
 from poroframe.studies import overrides, scheduler
-from poroframe.studies.batch import message_of, run_point, status_of, wall_of
+from poroframe.studies.batch import message_of, run_point, status_of, stop_signals_forwarded, wall_of
 from poroframe.studies.ranges import design_thetas
 from poroframe.studies.rows import write_rows
 from poroframe.studies.sensitivity.methods import METHODS, salib_problem, study_fit
@@ -43,9 +43,11 @@ def run_sample(study: Study, index: int, values: Sequence[float], out: Path, reg
                      ranks=study.table["ranks"], registry=registry)
 
 
-def _run_missing(study: Study, out: Path, X, indices, registry, quiet: bool, slurm=None) -> None:
+def _run_missing(study: Study, out: Path, X, indices, registry, quiet: bool, slurm=None) -> bool:
     """Run the samples ``indices`` that have not ended: here, the base run first, then ``jobs`` at
-    a time; with ``slurm`` (SlurmOptions), as one job array (poroframe.studies.scheduler)."""
+    a time; with ``slurm`` (SlurmOptions), as one job array (poroframe.studies.scheduler). Whether
+    one was stopped by a signal (SIGTERM/SIGUSR1 to this process are passed on to the runs, and
+    none starts after them)."""
     todo = [i for i in indices if status_of(_run_dir(out, i)) not in ("completed", "failed")]
     if not quiet:
         at_once = f"one Slurm array, {slurm.throttle or 'all'} at a time" if slurm else \
@@ -55,16 +57,16 @@ def _run_missing(study: Study, out: Path, X, indices, registry, quiet: bool, slu
     if slurm is not None:
         log = None if quiet else (lambda m: print(f"poroframe sensitivity: slurm: {m}", flush=True))
         scheduler.run_points(out, "runs", study.scenario, _points(study, X, todo), slurm, log=log)
-        return
-    if 0 in todo:                        # the base run first: mean_ratio needs it
-        run_sample(study, 0, X[0], out, registry)
-        todo.remove(0)
-    if study.table["jobs"] == 0 or len(todo) == 1:   # one sample (--only): here, stop signals passed on
-        for i in todo:
-            run_sample(study, i, X[i], out, registry)
-    else:
+        return False
+    with stop_signals_forwarded():
+        if 0 in todo:                    # the base run first: mean_ratio needs it
+            if run_sample(study, 0, X[0], out, registry) == "interrupted":
+                return True
+            todo.remove(0)
+        if study.table["jobs"] == 0 or len(todo) == 1:   # one sample (--only)
+            return any(run_sample(study, i, X[i], out, registry) == "interrupted" for i in todo)
         with ThreadPoolExecutor(study.table["jobs"]) as pool:
-            list(pool.map(lambda i: run_sample(study, i, X[i], out), todo))
+            return "interrupted" in list(pool.map(lambda i: run_sample(study, i, X[i], out), todo))
 
 
 def _points(study: Study, X, indices) -> list[scheduler.Point]:
@@ -107,8 +109,11 @@ def execute(path: Path, out: Path | None = None, only: int | None = None, analys
         if submitted is not None:
             return submitted
     if not analyse_only:
-        _run_missing(study, out, X, [only] if only is not None else range(len(X)), registry, quiet,
-                     slurm=study.scheduler.slurm if only is None else None)     # --only: an element itself
+        stopped = _run_missing(study, out, X, [only] if only is not None else range(len(X)), registry, quiet,
+                               slurm=study.scheduler.slurm if only is None else None)  # --only: an element itself
+        if stopped and only is None:     # --only reports its sample's status instead
+            raise RunStopped(f"stopped by a signal: the samples in {out / 'runs'} not completed start again "
+                             "when the study is run again")
     if only is not None:
         return {"sample": only, "status": status_of(_run_dir(out, only))}
     return analyse(study, out, X, labels, base, _time.perf_counter() - t0)
