@@ -23,9 +23,10 @@ def at_point(sets: Sequence[str], ranges, values: Sequence[float]) -> list[str]:
     return list(sets) + [override(r.key, float(v)) for r, v in zip(ranges, values)]
 
 
-def set_list(table: Mapping[str, Any], source: str, where: str) -> tuple[str, ...]:
-    """A study table's ``set`` list, checked: ``TABLE.KEY=VALUE`` strings."""
-    sets = table.get("set", [])
+def set_list(table: Mapping[str, Any], source: str, where: str, key: str = "set") -> tuple[str, ...]:
+    """A study table's ``set`` list (or another list of overrides, ``key``), checked:
+    ``TABLE.KEY=VALUE`` strings."""
+    sets = table.get(key, [])
     if not isinstance(sets, list) or not all(isinstance(s, str) and "=" in s for s in sets):
-        raise ScenarioError(source, f"{where}.set", "expected a list of \"TABLE.KEY=VALUE\" strings")
+        raise ScenarioError(source, f"{where}.{key}", "expected a list of \"TABLE.KEY=VALUE\" strings")
     return tuple(sets)

@@ -11,20 +11,22 @@ from tests.helpers import ROOT
 
 
 def wave_plugin():
-    """A test-only phase whose ``ldf_pct`` output is y(t) = 100 + 40 sin(2π(1 + 4a) t/100) + 30 b:
-    fitting the frequency a is the classic multimodal least-squares problem."""
+    """A test-only phase whose ``ldf_pct`` output is y(t) = 100 + 40 sin(2π(1 + 4a) t/100 − c) + 30 b
+    + 20 c: fitting the frequency a is the classic multimodal least-squares problem. c (default 0)
+    stands for a discretisation's error (a lag and an offset) in the multi-fidelity tests."""
     from poroframe.core.parameter import Parameter as P
     from poroframe.core.phase import Output
     from tests.helpers import output_phase_plugin
 
-    params = (P("a", "-", 0.5, "frequency parameter", float, 0.0, 1.0), P("b", "-", 0.5, "offset", float, 0.0, 1.0))
+    params = (P("a", "-", 0.5, "frequency parameter", float, 0.0, 1.0), P("b", "-", 0.5, "offset", float, 0.0, 1.0),
+              P("c", "-", 0.0, "lag and offset: a stand-in discretisation error", float, 0.0, 1.0))
 
     def outputs(p):
         import ufl
 
         def ldf(s):
             t = s.measures.time
-            return 100 + 40 * ufl.sin(2 * math.pi * (1 + 4 * p["a"]) * t / 100) + 30 * p["b"]
+            return 100 + 40 * ufl.sin(2 * math.pi * (1 + 4 * p["a"]) * t / 100 - p["c"]) + 30 * p["b"] + 20 * p["c"]
 
         return (Output("wave", ldf, "%", "y(t)"),)
 

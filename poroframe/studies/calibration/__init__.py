@@ -11,6 +11,7 @@ from poroframe.core import scenario as sc
 from poroframe.errors import RunStopped, ScenarioError, SolveError
 from poroframe.run.output import atomic_write
 from poroframe.studies.batch import run_point, status_of, stop_signals_forwarded
+from poroframe.studies.calibration import correction
 from poroframe.studies.calibration.analysis import DETERMINED, metrics, uncertainty
 from poroframe.studies.calibration.evaluations import PENALTY, Evaluations, residuals_of, simulated, weights
 from poroframe.studies.calibration.file import Calibration, load
@@ -51,6 +52,10 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
         try:
             z0 = to_z(cal.parameters, [p.nominal for p in cal.parameters])
             best, starts = OPTIMISERS[cal.table["optimiser"]].run(ev, z0)
+            corrections: list[dict] = []
+            if cal.table["corrections"]:     # multi-fidelity: fine runs correct the fit
+                best, corrections = correction.correct(ev, out, best, registry, log=None if quiet else (
+                    lambda m: print(f"poroframe calibrate: {m}", flush=True)))
             r = ev.residuals(best["z"])
             J_all = jacobian(ev, best["z"], list(range(len(cal.parameters))), r)
             compare_dirs = _run_compare(cal, out, registry)
@@ -62,7 +67,7 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
     if not any(status_of(out / "evals" / f"{i:05d}") == "completed" for i in ev.index.values()):
         raise SolveError(f"{out}: none of the {len(ev.index)} evaluations completed (see evals/*/run.json); "
                          "nothing fitted, no report written")
-    return report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry)
+    return report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry, corrections)
 
 
 def _log_session(out: Path, wall: float, before: int, after: int) -> None:

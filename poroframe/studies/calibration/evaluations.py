@@ -50,12 +50,14 @@ def simulated(run_dir: Path, probe: str) -> tuple[np.ndarray, np.ndarray]:
     return t[ok], y[ok]
 
 
-def residuals_of(run_dir: Path, cal, tg, w: np.ndarray) -> np.ndarray:
-    """r_k = (s(t_k) − m(t_k)) / w_k; PENALTY everywhere if the run did not complete."""
+def residuals_of(run_dir: Path, cal, tg, w: np.ndarray, discrepancy=None) -> np.ndarray:
+    """r_k = (s(t_k) + δ(t_k) − m(t_k)) / w_k, δ a multi-fidelity correction (correction.py; none:
+    0); PENALTY everywhere if the run did not complete."""
     if status_of(run_dir) != "completed":
         return np.full(len(tg.t), PENALTY)
     t, y = simulated(run_dir, cal.table["probe"])
-    return (np.interp(tg.t, t, y) - tg.median) / w
+    s = np.interp(tg.t, t, y) + (discrepancy.on(tg.t) if discrepancy is not None else 0.0)
+    return (s - tg.median) / w
 
 
 class Evaluations:
@@ -74,6 +76,7 @@ class Evaluations:
         self.array_lock = threading.Lock()
         self.pool = ThreadPoolExecutor(max(cal.table["jobs"], 1))
         self.futures: dict[tuple, Future] = {}
+        self.discrepancy = None         # the multi-fidelity correction δ the residuals include (correction.py)
         self.index: dict[tuple, int] = {}
         (out / "evals").mkdir(parents=True, exist_ok=True)
         for f in sorted((out / "evals").glob("*.json")):
@@ -145,16 +148,18 @@ class Evaluations:
                 future.set_result(run_dir)
 
     def residuals(self, z) -> np.ndarray:
-        """r_k = (s(t_k) − m(t_k)) / w_k; PENALTY everywhere if the run failed."""
-        return residuals_of(self.run_dir(z), self.cal, self.tg, self.w)
+        """r_k = (s(t_k) + δ(t_k) − m(t_k)) / w_k (δ: ``discrepancy``, if any); PENALTY everywhere
+        if the run failed."""
+        return residuals_of(self.run_dir(z), self.cal, self.tg, self.w, self.discrepancy)
 
     def rows(self) -> list[dict]:
-        """One row per evaluation on disk: values, objective RMS, status, message."""
+        """One row per evaluation on disk: values, objective RMS (with the correction δ, if any),
+        status, message."""
         out = []
         for key, i in sorted(self.index.items(), key=lambda kv: kv[1]):
             run_dir = self.out / "evals" / f"{i:05d}"
             status = status_of(run_dir) or "missing"
-            rmse = (float(np.sqrt(np.mean(residuals_of(run_dir, self.cal, self.tg, self.w) ** 2)))
+            rmse = (float(np.sqrt(np.mean(residuals_of(run_dir, self.cal, self.tg, self.w, self.discrepancy) ** 2)))
                     if status == "completed" else math.nan)
             out.append({"index": i, **dict(zip(self.cal.names, map(float, self.values(key)))),
                         "objective_rms": rmse, "status": status,

@@ -13,6 +13,7 @@ from poroframe.core import scenario as sc
 from poroframe.core.parameter import REQUIRED, Parameter, did_you_mean, validate_table
 from poroframe.errors import ScenarioError
 from poroframe.studies import overrides, ranges
+from poroframe.studies.calibration.correction import check_fine_set
 from poroframe.studies.calibration.evaluations import OBJECTIVES
 from poroframe.studies.calibration.optimisers import OPTIMISERS
 from poroframe.studies.ranges import ParameterRange
@@ -43,8 +44,13 @@ CALIBRATION = (
     Parameter("fix_index", "-", "ST", "column of fix_from compared with fix_below (ST, S1, ST_pce…; "
               "METHOD:COLUMN picks the rows of one method in benchmarks/results/sensitivity.csv)", str),
     Parameter("fix_below", "-", 0.02, "fix a parameter whose index is below this", float, 0.0, 1.0),
+    Parameter("corrections", "-", 0, "multi-fidelity: most fine runs correcting the fit (with fine_set; "
+              "0: none)", int, 0, 100),
+    Parameter("correction_tolerance", "-", 0.01, "multi-fidelity: stop when no parameter moves by more "
+              "(normalised coordinates)", float, 1e-6, 1.0),
+    Parameter("fine_ranks", "-", 1, "multi-fidelity: MPI ranks of a fine run", int, 1, 4096),
 )
-CALIBRATION_EXTRA = ("set", "compare")
+CALIBRATION_EXTRA = ("set", "compare", "fine_set")
 PARAMETER = ranges.schema("initial", "initial value (default: the scenario's)",
                           "fit log10 of the value (permeabilities)", fixed=True)
 TABLES = ("calibration", "target", "parameters", "scheduler")
@@ -64,6 +70,7 @@ class Calibration:
     settings: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
     protocol_end: float = math.inf         # s after the stabilisation: the end of the simulated protocol
     scheduler: Scheduler = Scheduler()     # where the evaluations run ([scheduler])
+    fine_sets: tuple[str, ...] = ()        # overrides of the fine discretisation (after ``sets``)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -90,6 +97,10 @@ def load(path: Path, registry=None) -> Calibration:
                            extra=CALIBRATION_EXTRA + kind.keys)
     table = {k: v for k, v in table.items() if k not in kind.keys} | {"probe": table["probe"] or kind.probe}
     sets = overrides.set_list(table, where, "calibration")
+    fine_sets = overrides.set_list(table, where, "calibration", "fine_set")
+    if table["corrections"] and not fine_sets:
+        raise ScenarioError(where, "calibration.corrections", "needs fine_set: the overrides of the finer "
+                            "discretisation whose runs correct the fit")
     compare = _compare(path, table)
     scenario = (path.parent / table["scenario"]).resolve()
     if not scenario.is_file():
@@ -101,11 +112,15 @@ def load(path: Path, registry=None) -> Calibration:
     if all(p.fixed for p in parameters):
         raise ScenarioError(where, "parameters", "every parameter is fixed: nothing to fit")
     where_runs = parse_scheduler(raw.get("scheduler"), where, table["ranks"])
+    check_fine_set(fine_sets, {p.key for p in parameters}, where)
+    if table["corrections"] and where_runs.slurm:
+        raise ScenarioError(where, "calibration.corrections", "corrections run their fine runs on this "
+                            "machine; not with [scheduler] kind = \"slurm\"")
     if where_runs.slurm and not where_runs.wait:
         raise ScenarioError(where, "scheduler.wait", "a calibration follows its arrays (each optimiser step "
                             "needs the last one's results): wait = false is for studies only")
     cal = Calibration(path, MappingProxyType(table), scenario, sets, compare, parameters, kind,
-                      MappingProxyType(dict(settings)), scheduler=where_runs)
+                      MappingProxyType(dict(settings)), scheduler=where_runs, fine_sets=fine_sets)
     return _with_initial(cal, registry)
 
 
@@ -200,6 +215,8 @@ def _with_initial(cal: Calibration, registry) -> Calibration:
 
     scenario = sc.load(cal.scenario, registry, list(cal.sets))
     prepare(scenario, registry)
+    if cal.fine_sets:                   # the fine discretisation is checked before anything runs
+        prepare(sc.load(cal.scenario, registry, list(cal.sets) + list(cal.fine_sets)), registry)
     ranges.check_keys(cal.parameters, scenario, registry, str(cal.source), "initial")
     probes = [p.name for p in scenario.probes]
     if cal.table["probe"] not in probes:

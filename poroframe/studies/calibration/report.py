@@ -14,37 +14,55 @@ import numpy as np
 from poroframe.core import scenario as sc
 from poroframe.errors import ScenarioError
 from poroframe.studies.batch import status_of, wall_of
-from poroframe.studies.calibration import analysis
+from poroframe.studies.calibration import analysis, correction
 from poroframe.studies.calibration.evaluations import simulated
 from poroframe.studies.ranges import to_values
 from poroframe.studies.rows import write_rows
 
 
-def curves(cal, ev, z_best, z0, compare_dirs) -> dict:
-    """The simulated curves to report: the fit, the initial point and the compared scenarios
-    (None where a run did not complete)."""
+def curves(cal, ev, z_best, z0, compare_dirs, fine: Path | None = None) -> dict:
+    """The simulated curves to report: the fit and the initial point (with the multi-fidelity
+    correction δ, if any: what was fitted), the fine model at the fit (``fine``: its run there,
+    uncorrected) and the compared scenarios (None where a run did not complete)."""
     probe = cal.table["probe"]
-    out = {"fit": simulated(ev.run_dir(z_best), probe),
-           "initial": simulated(ev.run_dir(z0), probe) if status_of(ev.run_dir(z0)) == "completed" else None}
+
+    def corrected(run_dir):
+        if status_of(run_dir) != "completed":
+            return None
+        t, y = simulated(run_dir, probe)
+        return (t, y + ev.discrepancy.on(t)) if ev.discrepancy is not None else (t, y)
+
+    out = {"fit": corrected(ev.run_dir(z_best)), "initial": corrected(ev.run_dir(z0))}
+    if fine is not None:
+        out["fine"] = simulated(fine, probe)
     for d in compare_dirs:
         out[d.name] = simulated(d, probe) if status_of(d) == "completed" else None
     return out
 
 
-def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry) -> dict:
-    """Analyse the optimum, write every output file and return the summary (fit.json)."""
+def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, registry,
+           corrections: list[dict] = ()) -> dict:
+    """Analyse the optimum, write every output file and return the summary (fit.json).
+    ``corrections``: the multi-fidelity records (correction.correct), the last one the fine run
+    at the optimum."""
     free = list(cal.free)
     values = to_values(cal.parameters, best["z"])
     unc = analysis.uncertainty(cal, r, J_all[:, free], free)
     unc_all = analysis.uncertainty(cal, r, J_all, range(len(cal.parameters)))
     rows = [analysis.parameter_row(cal, i, values, best["z"], unc, unc_all, J_all) for i in range(len(cal.parameters))]
-    shown = curves(cal, ev, best["z"], z0, compare_dirs)
+    fine = correction.fine_dir(out, corrections[-1]["correction"]) if corrections else None
+    shown = curves(cal, ev, best["z"], z0, compare_dirs, fine)
     metric_rows = [{"model": name, **analysis.metrics(*curve, tg, ev.w, cal.kind)}
                    for name, curve in shown.items() if curve is not None]
     evaluations = ev.rows()
     criteria = analysis.information_criteria(len(r), float(np.mean(r ** 2)), len(free), unc["rho_lag1"])
     summary = _summary(cal, out, tg, best, starts, rows, unc, unc_all, metric_rows, evaluations, wall) \
         | {"information_criteria": criteria}
+    if corrections:
+        summary["corrections"] = {"fine_set": list(cal.fine_sets), "records": list(corrections),
+                                  "fine_rmse_at_fit": corrections[-1]["fine_rmse"],
+                                  "fine_rmse_at_plain_fit": corrections[0]["fine_rmse"]}
+        write_rows(out / "corrections.csv", list(corrections))
     write_rows(out / "parameters.csv", rows)
     write_rows(out / "fit_metrics.csv", metric_rows)
     write_rows(out / "evaluations.csv", evaluations)
@@ -135,7 +153,8 @@ def plot(path: Path, tg, curves: dict, title: str) -> None:
     ax.plot(tg.t, tg.median, color="k", lw=1.0, label="recordings: median")
     for name, curve in curves.items():
         if curve is not None:
-            style = {"fit": dict(lw=2.0, color="C3"), "initial": dict(lw=1.0, ls="--", color="C0")}.get(name, dict(lw=1.0))
+            style = {"fit": dict(lw=2.0, color="C3"), "initial": dict(lw=1.0, ls="--", color="C0"),
+                     "fine": dict(lw=1.5, ls=":", color="C2")}.get(name, dict(lw=1.0))
             ax.plot(*curve, label=name, **style)
     ax.set_xlim(tg.t[0], tg.t[-1])
     ax.set_ylim(bottom=0)
