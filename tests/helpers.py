@@ -42,16 +42,17 @@ def run_cli(args, ranks: int = 1, timeout: float = 600, cwd=None) -> subprocess.
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=cwd or ROOT, env=env)
 
 
-def _processes_of(out: Path) -> list[int]:
-    """PIDs of the poroframe processes (every MPI rank) writing to results directory ``out``."""
-    pids = []
+def _processes_of(out: Path, under: bool = False) -> list[int]:
+    """PIDs of the poroframe processes (every MPI rank) writing to results directory ``out`` (with
+    ``under``: to ``out`` or a directory inside it)."""
+    pids, prefix = [], str(out).encode()
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
             try:
                 argv = (d / "cmdline").read_bytes().split(b"\0")
             except OSError:
                 continue
-            if b"poroframe.cli" in argv and str(out).encode() in argv:
+            if b"poroframe.cli" in argv and any(a == prefix or under and a.startswith(prefix + b"/") for a in argv):
                 pids.append(int(d.name))
     return pids
 
@@ -90,6 +91,24 @@ def run_and_signal(args, out: Path, after_rows: int, ranks: int = 1, sig=None, t
             break
         time.sleep(0.05)
     return p.returncode, err
+
+
+def stop_study_once_checkpointed(args, out: Path, run_dirs, timeout: float = 180):
+    """Start ``poroframe ARGS`` (a study or calibration writing to ``out``) and, once every run in
+    ``run_dirs`` has written a checkpoint, send SIGTERM to that command's process only (not to its
+    runs). Returns (return code, stderr, PIDs of poroframe processes of ``out`` left running)."""
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "poroframe.cli", *map(str, args)], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + timeout
+    while not all(any((Path(d) / "checkpoints").glob("step-*")) for d in run_dirs):
+        assert time.monotonic() < deadline and p.poll() is None, p.communicate()
+        time.sleep(0.1)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    return p.returncode, err, _processes_of(Path(out), under=True)
 
 
 def output_phase_plugin(name: str, description: str, params, outputs):

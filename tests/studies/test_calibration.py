@@ -148,10 +148,7 @@ def test_sigterm_stops_the_running_evaluations_and_the_calibration(data, tmp_pat
     """SIGTERM to ``poroframe calibrate`` with ``jobs = 2`` (its runs started from pool threads) goes
     on to both running evaluations: each checkpoints and stops (``interrupted``, never scored), no
     new one starts, no run is left behind, and the calibration exits 3 with no report."""
-    import signal
-    import subprocess
-    import sys
-    import time
+    from tests.helpers import stop_study_once_checkpointed
 
     long = [s for s in COARSE if not s.startswith(("time.dt", "checkpoint"))] + ["time.dt=0.25",
                                                                               "checkpoint.every_steps=2"]
@@ -160,18 +157,9 @@ def test_sigterm_stops_the_running_evaluations_and_the_calibration(data, tmp_pat
     path.write_text(path.read_text().replace("jobs = 0", "jobs = 2").replace(
         ", ".join(f'"{s}"' for s in COARSE), ", ".join(f'"{s}"' for s in long)))
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "poroframe.cli", "calibrate", str(path), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     evals = [out / "evals" / f"{i:05d}" for i in (0, 1)]
-    deadline = time.monotonic() + 180
-    while not all(any((d / "checkpoints").glob("step-*")) for d in evals):
-        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 3, err
-    assert "stopped" in err and "run the calibration again" in err, err
-    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
+    code, err, left = stop_study_once_checkpointed(["calibrate", path, "--out", out], out, evals)
+    assert code == 3 and "stopped" in err and "run the calibration again" in err, err
     assert left == [], f"runs left behind: {left}"
     assert [json.loads((d / "run.json").read_text())["status"] for d in evals] == ["interrupted"] * 2
     assert sorted(p.name for p in (out / "evals").iterdir() if p.is_dir()) == ["00000", "00001"]

@@ -170,11 +170,9 @@ def test_sigterm_stops_the_running_samples_and_the_study(tmp_path):
     """SIGTERM to ``poroframe sensitivity`` with ``jobs = 2`` (samples run from pool threads) goes on
     to both running samples: each checkpoints and stops (``interrupted``), no other sample starts,
     none is left running, and the study exits 3 without analysing."""
-    import signal
-    import subprocess
-    import sys
-    import time
     from pathlib import Path
+
+    from tests.helpers import stop_study_once_checkpointed
 
     scenario = Path(__file__).resolve().parents[2] / "scenarios" / "phalanx_set1_draft.toml"
     sets = ["geometry.size_probe=2e-3", "geometry.size_inlet=4e-3", "geometry.size_far=6e-3", "time.end=115.0",
@@ -187,17 +185,9 @@ def test_sigterm_stops_the_running_samples_and_the_study(tmp_path):
     base = out / "runs" / "00000"
     base.mkdir(parents=True)
     (base / "run.json").write_text(json.dumps({"status": "completed"}))   # the base run first: taken as done
-    proc = subprocess.Popen([sys.executable, "-m", "poroframe.cli", "sensitivity", str(path), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     running = [out / "runs" / f"{i:05d}" for i in (1, 2)]
-    deadline = time.monotonic() + 180
-    while not all(any((d / "checkpoints").glob("step-*")) for d in running):
-        assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 3 and "stopped" in err, err
-    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.split()
+    code, err, left = stop_study_once_checkpointed(["sensitivity", path, "--out", out], out, running)
+    assert code == 3 and "stopped" in err, err
     assert left == [], f"runs left behind: {left}"
     assert [json.loads((d / "run.json").read_text())["status"] for d in running] == ["interrupted"] * 2
     assert sorted(p.name for p in (out / "runs").iterdir() if p.is_dir()) == ["00000", "00001", "00002"]
