@@ -375,3 +375,22 @@ def test_roundtrip_reports_the_information_criteria(roundtrip):
     assert ic["fitted_parameters"] == sum(p["fitted"] for p in summary["parameters"])
     assert ic["sigma2"] == pytest.approx(summary["objective_rms_pct_points"] ** 2, rel=1e-9)
     assert ic["bic"] - ic["aic"] == pytest.approx(ic["k"] * (math.log(ic["n_effective"]) - 2.0), rel=1e-9)
+
+
+def test_a_point_equal_up_to_round_off_is_the_one_on_disk(wave):
+    """Values written to a file and read back (``initial`` from an evaluation's values) give a
+    point a few ulps from the one on disk: it is that point, not a new run; one farther away is."""
+    from poroframe.studies.calibration import Evaluations
+
+    tmp, registry = wave
+    cal = calibration.load(_wave_calibration(tmp, "least_squares"), registry)
+    out = tmp / "round_off"
+    ev = Evaluations(cal, out, calibration.target(cal), registry)
+    z = np.array([0.123456789, 0.5])
+    first = ev.run_dir(z)
+    assert ev.run_dir(z + 4e-13) == first and len(ev.index) == 1
+    assert ev.run_dir(z + 1e-9) != first and len(ev.index) == 2
+    again = Evaluations(cal, out, calibration.target(cal), registry)      # read back from disk
+    assert again.run_dir(z - 4e-13) == first and len(again.index) == 2
+    ev.pool.shutdown()
+    again.pool.shutdown()

@@ -85,6 +85,19 @@ def test_the_discrepancy_is_fine_minus_coarse_at_the_point(corrected, wave):
         calibration.target(calibration.load(path, wave[1])).t, t, d) ** 2))), rel=1e-9)
 
 
+def test_corrections_from_the_initial_values_skip_the_plain_fit_and_reach_the_same_point(corrected, wave):
+    tmp, registry = wave
+    path = _write(tmp, "from_initial", 'fine_set = ["phases.wave.c=0.0"]\ncorrections = 6\n'
+                  'correction_tolerance = 1e-5\ncorrect_from = "initial"')
+    summary = calibration.execute(path, tmp / "from_initial", registry=registry, quiet=True)
+    first = summary["corrections"]["records"][0]
+    assert (first["a"], first["b"]) == pytest.approx((0.68, 0.5), abs=1e-12)   # the initial values
+    assert summary["result"]["nfev"] > 1
+    values = {p["parameter"]: p["value"] for p in summary["parameters"]}
+    reference = {p["parameter"]: p["value"] for p in corrected[1]["parameters"]}
+    assert values == pytest.approx(reference, abs=2e-4) and values["a"] == pytest.approx(TRUTH["a"], abs=1e-4)
+
+
 def test_a_corrected_calibration_resumes_without_running_again(corrected, wave):
     tmp, registry = wave
     path, summary = corrected

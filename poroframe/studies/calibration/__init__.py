@@ -51,7 +51,11 @@ def execute(path: Path, out: Path | None = None, registry=None, quiet: bool = Fa
     with stop_signals_forwarded(ev.slurm is None):   # SIGTERM/SIGUSR1: the runs stop, then this (exit 3)
         try:
             z0 = to_z(cal.parameters, [p.nominal for p in cal.parameters])
-            best, starts = OPTIMISERS[cal.table["optimiser"]].run(ev, z0)
+            if cal.table["corrections"] and cal.table["correct_from"] == "initial":
+                best = correction.at(ev, z0)         # no plain fit: corrected from the initial values
+                starts = [best]
+            else:
+                best, starts = OPTIMISERS[cal.table["optimiser"]].run(ev, z0)
             corrections: list[dict] = []
             if cal.table["corrections"]:     # multi-fidelity: fine runs correct the fit
                 best, corrections = correction.correct(ev, out, best, registry, log=None if quiet else (

@@ -100,6 +100,13 @@ def _rms(r: np.ndarray) -> float:
     return float(np.sqrt(np.mean(r ** 2)))
 
 
+def at(ev, z) -> dict:
+    """A point as an optimiser's result (no optimisation): its point and objective RMS."""
+    z = np.asarray(z, dtype=float)
+    return {"z": z, "rms": _rms(ev.residuals(z)), "nfev": 1, "status": 0, "message": "the initial values, not "
+            "fitted (correct_from = \"initial\")", "start": list(map(float, z))}
+
+
 def correct(ev, out: Path, best: dict, registry=None, log=None) -> tuple[dict, list[dict]]:
     """Correct the plain fit ``best`` by fine runs (the module's iteration): (the last corrected
     least-squares result, one record per fine run: its point, the fine and the coarse RMSE there,

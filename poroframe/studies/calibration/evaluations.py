@@ -18,6 +18,7 @@ from poroframe.studies.batch import message_of, run_point, status_of
 from poroframe.studies.ranges import to_values
 
 PENALTY = 1000.0                    # the residual of a failed evaluation [probe unit]
+SAME_POINT = 1e-12                  # normalised coordinates closer than this are one point (round-off)
 
 
 def _iqr_weights(tg) -> np.ndarray:
@@ -93,9 +94,17 @@ class Evaluations:
     def sets(self, z) -> list[str]:
         return overrides.at_point(self.cal.sets, self.cal.parameters, self.values(z))
 
+    def _on_disk(self, key: tuple) -> tuple:
+        """The point on disk that ``key`` is up to round-off (every normalised coordinate within
+        ``SAME_POINT``: values written to a file and read back), else ``key``."""
+        if key in self.index:
+            return key
+        return next((k for k in self.index if max(abs(a - b) for a, b in zip(k, key)) <= SAME_POINT), key)
+
     def submit(self, z) -> Future:
         key = self.key(z)
         with self.lock:
+            key = self._on_disk(key)
             if key in self.futures:
                 return self.futures[key]
             if key not in self.index:
