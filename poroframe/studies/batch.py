@@ -16,6 +16,7 @@ from poroframe.core import scenario as sc
 from poroframe.errors import PoroframeError, RunStopped
 
 STOP_SIGNALS = (signal.SIGUSR1, signal.SIGTERM)   # what poroframe run checkpoints and stops on
+UNENDED = (None, "running")     # run.json's status of a run that has not ended (or was killed)
 
 
 def status_of(run_dir: Path) -> str | None:
@@ -85,7 +86,7 @@ def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process:
         with open(log_path, "w") as log, stop_signals_forwarded() as children:   # stop signals go on to it
             code = children.reap(children.start(cmd, log))
             signalled = children.received is not None
-        if code != 0 and status_of(run_dir) is None and signalled:
+        if code != 0 and status_of(run_dir) in UNENDED and signalled:
             return "interrupted"        # the signal came before the run could catch it: run again
         if code != 0:                   # refused before it started (exit 2), or killed
             record_failure(run_dir, log_path.read_text()[-2000:])
@@ -97,8 +98,9 @@ class _Children:
 
     Runs are started from the pool threads of a study; signals reach only the main thread. The
     main thread's handler (installed by :func:`stop_signals_forwarded`) records the signal and
-    passes it on to every live run, so each checkpoints and exits 3; a run asked to start after
-    it is refused (:class:`RunStopped`), so the pool drains instead of starting new points.
+    passes it on to every live run as SIGUSR1 (``mpirun`` passes USR1 to every rank; on SIGTERM it
+    kills the job), so each checkpoints and exits 3; a run asked to start after it is refused
+    (:class:`RunStopped`), so the pool drains instead of starting new points.
     """
 
     def __init__(self):
@@ -112,8 +114,8 @@ class _Children:
         self.received = signum          # first: a run starting meanwhile is refused or signalled
         with self.lock:
             for proc in list(self.live):
-                if proc.poll() is None:
-                    proc.send_signal(signum)
+                if proc.poll() is None:  # as USR1: mpirun passes it to every rank, SIGTERM kills the job
+                    proc.send_signal(signal.SIGUSR1)
 
     def start(self, cmd: Sequence[str], log) -> subprocess.Popen:
         with self.lock:
@@ -161,7 +163,8 @@ def stop_signals_forwarded(enabled: bool = True):
 
 
 def record_failure(run_dir: Path, message: str) -> None:
-    """Mark a run that ended without a ``run.json`` (refused, killed) as ``failed`` with ``message``."""
-    if status_of(run_dir) is None:
+    """Mark a run that ended without a final status (refused before its ``run.json``, killed) as
+    ``failed`` with ``message``."""
+    if status_of(run_dir) in UNENDED:
         run_dir.mkdir(parents=True, exist_ok=True)
         (run_dir / "run.json").write_text(json.dumps({"status": "failed", "message": message}))

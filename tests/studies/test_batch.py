@@ -3,6 +3,8 @@ not run again; one killed half-way (no final status) is."""
 
 import json
 
+import pytest
+
 from poroframe.studies.batch import message_of, run_point, status_of
 from tests.helpers import SCENARIOS
 
@@ -58,3 +60,30 @@ def test_a_stop_signal_to_the_caller_reaches_the_run_which_checkpoints(tmp_path)
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0 and out.strip() == "interrupted", (proc.returncode, out)
     assert status_of(tmp_path / "q") == "interrupted"
+
+
+@pytest.mark.mpi
+def test_sigterm_to_the_caller_stops_a_two_rank_run_which_checkpoints(tmp_path):
+    """SIGTERM to a process running a point on 2 ranks reaches the ranks as USR1: on SIGTERM
+    mpirun kills the job after a short grace, and a rank whose step is longer (the quick mesh's,
+    1-2 s) is killed mid-step, its run.json left ``running``. Here the run checkpoints and stops
+    (``interrupted``) on USR1."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    phalanx = SCENARIOS / "phalanx_set1_draft.toml"
+    sets = ["geometry.size_probe=2e-3", "geometry.size_inlet=4e-3", "geometry.size_far=6e-3", "time.end=115.0",
+            "checkpoint.every_steps=2", "output.every=0", "output.plot=false", "output.fields=[]"]
+    script = ("from poroframe.studies.batch import run_point; "
+              f"print(run_point({str(phalanx)!r}, {sets!r}, {str(tmp_path / 'q')!r}, ranks=2))")
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list((tmp_path / "q" / "checkpoints").glob("step-*")):
+        assert time.monotonic() < deadline and proc.poll() is None, "no checkpoint written"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)               # to the caller only
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and out.strip() == "interrupted", (proc.returncode, out)
+    assert status_of(tmp_path / "q") == "interrupted" and "stopped by SIGUSR1" in message_of(tmp_path / "q")

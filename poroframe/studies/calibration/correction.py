@@ -130,7 +130,7 @@ def correct(ev, out: Path, best: dict, registry=None, log=None) -> tuple[dict, l
         disc = between(simulated(fine, probe), simulated(coarse, probe), str(fine))
         write(Path(out) / "corrections" / f"{k:02d}.csv", disc)
         ev.discrepancy = disc
-        new = least_squares_from(ev, z)
+        new = least_squares_from(ev, z, cal.table["correction_iterations"] or None)
         step = float(np.max(np.abs(np.asarray(new["z"], dtype=float)[free] - z[free])))
         record |= {"discrepancy_rms": disc.rms_on(ev.tg.t), "corrected_fit_rmse": new["rms"], "step": step}
         if log:

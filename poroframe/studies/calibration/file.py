@@ -49,6 +49,8 @@ CALIBRATION = (
     Parameter("correction_tolerance", "-", 0.01, "multi-fidelity: stop when no parameter moves by more "
               "(normalised coordinates)", float, 1e-6, 1.0),
     Parameter("fine_ranks", "-", 1, "multi-fidelity: MPI ranks of a fine run", int, 1, 4096),
+    Parameter("correction_iterations", "-", 0, "multi-fidelity: most residual evaluations of each corrected "
+              "fit (0: max_iterations); fewer make the fine runs more frequent", int, 0, 100000),
     Parameter("correct_from", "-", "fit", "multi-fidelity: the first fine run at the plain fit's optimum "
               "(fit) or at the initial values, with no plain fit (initial)", str, choices=("fit", "initial")),
 )

@@ -48,8 +48,9 @@ def _embed(z_start, free):
     return full
 
 
-def least_squares_from(ev, z_start: np.ndarray) -> dict:
-    """Bounded least squares (trust-region reflective) over the free parameters from ``z_start``."""
+def least_squares_from(ev, z_start: np.ndarray, max_nfev: int | None = None) -> dict:
+    """Bounded least squares (trust-region reflective) over the free parameters from ``z_start``,
+    at most ``max_nfev`` residual evaluations (default: ``max_iterations``)."""
     from scipy.optimize import least_squares
 
     free = ev.cal.free
@@ -72,7 +73,7 @@ def least_squares_from(ev, z_start: np.ndarray) -> dict:
     tol = ev.cal.table["tolerance"]
     x0 = np.clip(np.asarray(z_start, dtype=float)[list(free)], 0.0, 1.0)
     r = least_squares(fun, x0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0,
-                      ftol=tol, xtol=tol, gtol=tol, max_nfev=ev.cal.table["max_iterations"])
+                      ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev or ev.cal.table["max_iterations"])
     return {"z": full(r.x), "rms": float(math.sqrt(2.0 * r.cost)), "nfev": int(r.nfev),
             "njev": int(r.njev or 0), "status": int(r.status), "message": str(r.message),
             "start": list(map(float, z_start))}
