@@ -65,7 +65,7 @@ def test_the_corrected_fit_reaches_the_fine_optimum_the_plain_fit_misses(correct
     assert last["a"] == values["a"] and last["b"] == values["b"]
     assert summary["corrections"]["fine_rmse_at_fit"] == last["fine_rmse"] < 0.01 * plain["fine_rmse"]
     assert last["coarse_rmse"] > plain["coarse_rmse"]       # the coarse model alone is no longer what fits
-    assert summary["corrections"]["fine_rmse_at_plain_fit"] == plain["fine_rmse"]
+    assert summary["corrections"]["fine_rmse_at_start"] == plain["fine_rmse"]
     # the fine curve at the result is reported next to the (corrected) fit
     models = {m["model"]: m for m in summary["metrics"]}
     assert models["fine"]["rmse_pct_points"] == pytest.approx(last["fine_rmse"], rel=1e-9)

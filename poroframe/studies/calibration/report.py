@@ -60,8 +60,8 @@ def report(cal, out, tg, ev, best, starts, r, J_all, z0, compare_dirs, wall, reg
         | {"information_criteria": criteria}
     if corrections:
         summary["corrections"] = {"fine_set": list(cal.fine_sets), "records": list(corrections),
-                                  "fine_rmse_at_fit": corrections[-1]["fine_rmse"],
-                                  "fine_rmse_at_plain_fit": corrections[0]["fine_rmse"]}
+                                  "fine_rmse_at_fit": corrections[-1]["fine_rmse"],   # start: the plain
+                                  "fine_rmse_at_start": corrections[0]["fine_rmse"]}  # fit or the initial values
         write_rows(out / "corrections.csv", list(corrections))
     write_rows(out / "parameters.csv", rows)
     write_rows(out / "fit_metrics.csv", metric_rows)
