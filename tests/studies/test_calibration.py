@@ -394,3 +394,23 @@ def test_a_point_equal_up_to_round_off_is_the_one_on_disk(wave):
     assert again.run_dir(z - 4e-13) == first and len(again.index) == 2
     ev.pool.shutdown()
     again.pool.shutdown()
+
+
+def test_no_speculative_jacobian_points_after_the_last_allowed_evaluation():
+    """Least squares runs each point's forward-difference points alongside it (they are needed if
+    the step is taken); after the last residual evaluation it may make, none follow, so none run."""
+    from types import SimpleNamespace
+
+    from poroframe.studies.calibration.optimisers import least_squares_from
+
+    submitted = []
+    A = np.array([[1.0, 0.3], [0.2, 1.0], [0.5, -0.4]])
+    ev = SimpleNamespace(cal=SimpleNamespace(free=(0, 1), table={"fd_step": 0.02, "tolerance": 1e-12,
+                                                                 "max_iterations": 30}),
+                         tg=SimpleNamespace(t=np.zeros(3)), parallel=True, submit=submitted.append,
+                         residuals=lambda z: A @ (np.asarray(z) - [0.6, 0.4]))
+    r = least_squares_from(ev, np.array([0.1, 0.1]), max_nfev=3)
+    assert r["nfev"] == 3                       # stopped by the cap: a Jacobian would follow otherwise
+    # each evaluation submits its point, each Jacobian its 2 points; the speculative 2 of each
+    # evaluation are the next Jacobian's, and the last evaluation has none
+    assert len(submitted) == r["nfev"] + 2 * (r["nfev"] - 1) + 2 * r["njev"]

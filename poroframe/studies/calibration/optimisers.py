@@ -57,11 +57,14 @@ def least_squares_from(ev, z_start: np.ndarray, max_nfev: int | None = None) -> 
     n = len(ev.tg.t)
     h = ev.cal.table["fd_step"]
     full = _embed(z_start, free)
+    max_nfev = max_nfev or ev.cal.table["max_iterations"]
+    calls = [0]
 
     def fun(x):
         z = full(x)
         ev.submit(z)                # first: the optimiser needs it before anything else
-        for j in free if ev.parallel else ():   # the Jacobian's points alongside (speculative)
+        calls[0] += 1               # the Jacobian's points alongside (speculative), unless no step follows
+        for j in free if ev.parallel and calls[0] < max_nfev else ():
             zj = z.copy()
             zj[j] += _step(zj, j, h)
             ev.submit(zj)
@@ -73,7 +76,7 @@ def least_squares_from(ev, z_start: np.ndarray, max_nfev: int | None = None) -> 
     tol = ev.cal.table["tolerance"]
     x0 = np.clip(np.asarray(z_start, dtype=float)[list(free)], 0.0, 1.0)
     r = least_squares(fun, x0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0,
-                      ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev or ev.cal.table["max_iterations"])
+                      ftol=tol, xtol=tol, gtol=tol, max_nfev=max_nfev)
     return {"z": full(r.x), "rms": float(math.sqrt(2.0 * r.cost)), "nfev": int(r.nfev),
             "njev": int(r.njev or 0), "status": int(r.status), "message": str(r.message),
             "start": list(map(float, z_start))}
