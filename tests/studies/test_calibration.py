@@ -403,14 +403,48 @@ def test_no_speculative_jacobian_points_after_the_last_allowed_evaluation():
 
     from poroframe.studies.calibration.optimisers import least_squares_from
 
-    submitted = []
+    submitted, ahead, withdrawn = [], [], []
     A = np.array([[1.0, 0.3], [0.2, 1.0], [0.5, -0.4]])
+
+    def submit(z, speculative=False):
+        submitted.append(z)
+        if speculative:
+            ahead.append(tuple(z))
+
     ev = SimpleNamespace(cal=SimpleNamespace(free=(0, 1), table={"fd_step": 0.02, "tolerance": 1e-12,
                                                                  "max_iterations": 30}),
-                         tg=SimpleNamespace(t=np.zeros(3)), parallel=True, submit=submitted.append,
+                         tg=SimpleNamespace(t=np.zeros(3)), parallel=True, submit=submit,
+                         withdraw=lambda z: withdrawn.append(tuple(z)) or False,
                          residuals=lambda z: A @ (np.asarray(z) - [0.6, 0.4]))
     r = least_squares_from(ev, np.array([0.1, 0.1]), max_nfev=3)
     assert r["nfev"] == 3                       # stopped by the cap: a Jacobian would follow otherwise
     # each evaluation submits its point, each Jacobian its 2 points; the speculative 2 of each
     # evaluation are the next Jacobian's, and the last evaluation has none
     assert len(submitted) == r["nfev"] + 2 * (r["nfev"] - 1) + 2 * r["njev"]
+    assert withdrawn == ahead and len(ahead) == 2 * (r["nfev"] - 1)   # each offered back at the next point
+
+
+def test_a_speculative_point_is_withdrawn_only_while_it_waits_and_nobody_asked_for_it(wave):
+    import dataclasses
+    import threading
+
+    from poroframe.studies.calibration import Evaluations
+
+    tmp, registry = wave
+    cal = calibration.load(_wave_calibration(tmp, "least_squares"), registry)
+    cal = dataclasses.replace(cal, table={**cal.table, "jobs": 1})
+    ev = Evaluations(cal, tmp / "withdraw", calibration.target(cal), registry)
+    release = threading.Event()
+    ev._run = lambda key, run_dir: release.wait(30) and run_dir      # the one worker, held
+    busy = ev.submit(np.array([0.1, 0.1]))
+    a, b, c = (np.array([0.2 + 0.1 * i, 0.1]) for i in range(3))
+    ev.submit(a, speculative=True)
+    ev.submit(b, speculative=True)
+    ev.submit(b)                                   # asked for since: needed
+    ev.submit(c)
+    assert ev.withdraw(a) and not ev.withdraw(b) and not ev.withdraw(c)
+    assert not ev.withdraw(np.array([0.1, 0.1]))  # running (and never speculative)
+    release.set()
+    assert busy.result(timeout=30).name == "00000" and ev.submit(b).result(timeout=30).name == "00002"
+    assert ev.submit(a).result(timeout=30).name == "00001"        # asked for later: it runs
+    ev.pool.shutdown()

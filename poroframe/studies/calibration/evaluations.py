@@ -78,6 +78,7 @@ class Evaluations:
         self.pool = ThreadPoolExecutor(max(cal.table["jobs"], 1))
         self.futures: dict[tuple, Future] = {}
         self.discrepancy = None         # the multi-fidelity correction δ the residuals include (correction.py)
+        self.speculative: set[tuple] = set()    # keys submitted ahead of need, not asked for since
         self.index: dict[tuple, int] = {}
         (out / "evals").mkdir(parents=True, exist_ok=True)
         for f in sorted((out / "evals").glob("*.json")):
@@ -101,10 +102,14 @@ class Evaluations:
             return key
         return next((k for k in self.index if max(abs(a - b) for a, b in zip(k, key)) <= SAME_POINT), key)
 
-    def submit(self, z) -> Future:
+    def submit(self, z, speculative: bool = False) -> Future:
+        """Start (or find) the run of point z; ``speculative``: ahead of need (a Jacobian's points
+        beside its point), so :meth:`withdraw` may cancel it while it waits."""
         key = self.key(z)
         with self.lock:
             key = self._on_disk(key)
+            if not speculative:
+                self.speculative.discard(key)
             if key in self.futures:
                 return self.futures[key]
             if key not in self.index:
@@ -122,8 +127,22 @@ class Evaluations:
                 future.set_result(self._run(key, run_dir))
             else:
                 future = self.pool.submit(self._run, key, run_dir)
+                if speculative:
+                    self.speculative.add(key)
             self.futures[key] = future
             return future
+
+    def withdraw(self, z) -> bool:
+        """Cancel the run of a point submitted ahead of need and not asked for since, if it has not
+        started (the step it was for was rejected): whether it was. It runs if asked for later."""
+        with self.lock:
+            key = self._on_disk(self.key(z))
+            future = self.futures.get(key)
+            if key in self.speculative and future is not None and future.cancel():
+                del self.futures[key]
+                self.speculative.discard(key)
+                return True
+        return False
 
     def _run(self, key, run_dir: Path) -> Path:
         status = run_point(self.cal.scenario, self.sets(key), run_dir, in_process=self.cal.table["jobs"] == 0,

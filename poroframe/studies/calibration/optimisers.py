@@ -58,16 +58,20 @@ def least_squares_from(ev, z_start: np.ndarray, max_nfev: int | None = None) -> 
     h = ev.cal.table["fd_step"]
     full = _embed(z_start, free)
     max_nfev = max_nfev or ev.cal.table["max_iterations"]
-    calls = [0]
+    calls, ahead = [0], []
 
     def fun(x):
         z = full(x)
+        for zj in ahead:            # the last point's Jacobian: a new point means its step was rejected
+            ev.withdraw(zj)
+        ahead.clear()
         ev.submit(z)                # first: the optimiser needs it before anything else
         calls[0] += 1               # the Jacobian's points alongside (speculative), unless no step follows
         for j in free if ev.parallel and calls[0] < max_nfev else ():
             zj = z.copy()
             zj[j] += _step(zj, j, h)
-            ev.submit(zj)
+            ev.submit(zj, speculative=True)
+            ahead.append(zj)
         return ev.residuals(z) / math.sqrt(n)
 
     def jac(x):
