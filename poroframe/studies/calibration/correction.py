@@ -132,7 +132,8 @@ def correct(ev, out: Path, best: dict, registry=None, log=None) -> tuple[dict, l
         ev.discrepancy = disc
         new = least_squares_from(ev, z, cal.table["correction_iterations"] or None)
         step = float(np.max(np.abs(np.asarray(new["z"], dtype=float)[free] - z[free])))
-        record |= {"discrepancy_rms": disc.rms_on(ev.tg.t), "corrected_fit_rmse": new["rms"], "step": step}
+        record |= {"discrepancy_rms": disc.rms_on(ev.tg.t), "corrected_fit_rmse": new["rms"], "step": step,
+                   "corrected_fit_evaluations": new["nfev"], "corrected_fit_stop": new["message"]}
         if log:
             log(f"correction {k}: fine RMSE {record['fine_rmse']:.3f}, coarse {record['coarse_rmse']:.3f} at its "
                 f"point; discrepancy {record['discrepancy_rms']:.3f} RMS; corrected fit {new['rms']:.3f}, "
