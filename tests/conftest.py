@@ -69,6 +69,17 @@ def _mpi_runs_only_in_the_mpi_group(request, monkeypatch):
     monkeypatch.setattr(subprocess.Popen, "__init__", checked)
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _no_dead_mpi_sessions():
+    """Remove the Open MPI session directories of mpirun processes that are gone, before and after
+    the suite: a later mpirun given the same PID fails in prte_init (tests/helpers.py)."""
+    from tests.helpers import mpi_sessions, remove_dead_sessions
+
+    remove_dead_sessions(mpi_sessions())
+    yield
+    remove_dead_sessions(mpi_sessions())
+
+
 @pytest.fixture
 def report(request):
     """``report(line)``: a line for the test run's summary ("reported by the tests")."""

@@ -65,6 +65,7 @@ def run_and_signal(args, out: Path, after_rows: int, ranks: int = 1, sig=None, t
     import time
 
     sig = signal.SIGKILL if sig is None else sig
+    sessions = mpi_sessions()
     cmd = [sys.executable, "-m", "poroframe.cli", *map(str, args)]
     if ranks > 1:
         cmd = ["mpirun", "-n", str(ranks), *cmd]
@@ -90,7 +91,33 @@ def run_and_signal(args, out: Path, after_rows: int, ranks: int = 1, sig=None, t
         if not _processes_of(Path(out)):
             break
         time.sleep(0.05)
+    remove_dead_sessions(mpi_sessions() - sessions)
     return p.returncode, err
+
+
+def mpi_sessions() -> set[Path]:
+    """Open MPI's (PRRTE's) session directories in the temporary folder: ``prterun.HOST.PID.UID``."""
+    import tempfile
+
+    return set(Path(tempfile.gettempdir()).glob("prterun.*.*.*"))
+
+
+def remove_dead_sessions(sessions) -> None:
+    """Remove the session directories of mpirun processes that are gone. A killed mpirun leaves
+    its own, and a later mpirun that gets the same PID (pid_max is 32768 here) fails in
+    prte_init ("PMIX_ERR_EXISTS"), as a run of the whole suite once did."""
+    import shutil
+
+    for d in sessions:
+        *_, pid, uid = d.name.split(".")
+        if uid != str(os.getuid()):
+            continue                    # another user's
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except (ValueError, PermissionError):
+            pass
 
 
 def stop_study_once_checkpointed(args, out: Path, run_dirs, timeout: float = 180):
