@@ -69,12 +69,35 @@ def _mpi_runs_only_in_the_mpi_group(request, monkeypatch):
     monkeypatch.setattr(subprocess.Popen, "__init__", checked)
 
 
+def mpi_sessions() -> set[Path]:
+    """Open MPI's (PRRTE's) session directories in the temporary folder: ``prterun.HOST.PID.UID``."""
+    import tempfile
+
+    return set(Path(tempfile.gettempdir()).glob("prterun.*.*.*"))
+
+
+def remove_dead_sessions(sessions) -> None:
+    """Remove the session directories of mpirun processes that are gone. A killed mpirun leaves
+    its own, and a later mpirun that gets the same PID (pid_max is 32768 here) fails in
+    prte_init ("PMIX_ERR_EXISTS"), as a run of the whole suite once did."""
+    import shutil
+
+    for d in sessions:
+        *_, pid, uid = d.name.split(".")
+        if uid != str(os.getuid()):
+            continue                    # another user's
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except (ValueError, PermissionError):
+            pass
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _no_dead_mpi_sessions():
     """Remove the Open MPI session directories of mpirun processes that are gone, before and after
-    the suite: a later mpirun given the same PID fails in prte_init (tests/helpers.py)."""
-    from tests.helpers import mpi_sessions, remove_dead_sessions
-
+    the suite: a later mpirun given the same PID fails in prte_init."""
     remove_dead_sessions(mpi_sessions())
     yield
     remove_dead_sessions(mpi_sessions())

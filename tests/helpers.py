@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.conftest import mpi_sessions, remove_dead_sessions
+
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 
@@ -93,31 +95,6 @@ def run_and_signal(args, out: Path, after_rows: int, ranks: int = 1, sig=None, t
         time.sleep(0.05)
     remove_dead_sessions(mpi_sessions() - sessions)
     return p.returncode, err
-
-
-def mpi_sessions() -> set[Path]:
-    """Open MPI's (PRRTE's) session directories in the temporary folder: ``prterun.HOST.PID.UID``."""
-    import tempfile
-
-    return set(Path(tempfile.gettempdir()).glob("prterun.*.*.*"))
-
-
-def remove_dead_sessions(sessions) -> None:
-    """Remove the session directories of mpirun processes that are gone. A killed mpirun leaves
-    its own, and a later mpirun that gets the same PID (pid_max is 32768 here) fails in
-    prte_init ("PMIX_ERR_EXISTS"), as a run of the whole suite once did."""
-    import shutil
-
-    for d in sessions:
-        *_, pid, uid = d.name.split(".")
-        if uid != str(os.getuid()):
-            continue                    # another user's
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:
-            shutil.rmtree(d, ignore_errors=True)
-        except (ValueError, PermissionError):
-            pass
 
 
 def stop_study_once_checkpointed(args, out: Path, run_dirs, timeout: float = 180):
