@@ -396,32 +396,51 @@ def test_a_point_equal_up_to_round_off_is_the_one_on_disk(wave):
     again.pool.shutdown()
 
 
-def test_no_speculative_jacobian_points_after_the_last_allowed_evaluation():
-    """Least squares runs each point's forward-difference points alongside it (they are needed if
-    the step is taken); after the last residual evaluation it may make, none follow, so none run."""
+def _counting_evaluations(done: bool):
+    """A stand-in for Evaluations on a linear residual, recording what least squares submits;
+    ``done``: every point's result is already there (on disk)."""
     from types import SimpleNamespace
 
-    from poroframe.studies.calibration.optimisers import least_squares_from
-
-    submitted, ahead, withdrawn = [], [], []
+    log = SimpleNamespace(submitted=[], ahead=[], withdrawn=[])
     A = np.array([[1.0, 0.3], [0.2, 1.0], [0.5, -0.4]])
 
     def submit(z, speculative=False):
-        submitted.append(z)
+        log.submitted.append(z)
         if speculative:
-            ahead.append(tuple(z))
+            log.ahead.append(tuple(z))
+        return SimpleNamespace(done=lambda: done)
 
     ev = SimpleNamespace(cal=SimpleNamespace(free=(0, 1), table={"fd_step": 0.02, "tolerance": 1e-12,
                                                                  "max_iterations": 30}),
                          tg=SimpleNamespace(t=np.zeros(3)), parallel=True, submit=submit,
-                         withdraw=lambda z: withdrawn.append(tuple(z)) or False,
+                         withdraw=lambda z: log.withdrawn.append(tuple(z)) or False,
                          residuals=lambda z: A @ (np.asarray(z) - [0.6, 0.4]))
+    return ev, log
+
+
+def test_no_speculative_jacobian_points_after_the_last_allowed_evaluation():
+    """Least squares runs each point's forward-difference points alongside it (they are needed if
+    the step is taken); after the last residual evaluation it may make, none follow, so none run."""
+    from poroframe.studies.calibration.optimisers import least_squares_from
+
+    ev, log = _counting_evaluations(done=False)
     r = least_squares_from(ev, np.array([0.1, 0.1]), max_nfev=3)
     assert r["nfev"] == 3                       # stopped by the cap: a Jacobian would follow otherwise
     # each evaluation submits its point, each Jacobian its 2 points; the speculative 2 of each
     # evaluation are the next Jacobian's, and the last evaluation has none
-    assert len(submitted) == r["nfev"] + 2 * (r["nfev"] - 1) + 2 * r["njev"]
-    assert withdrawn == ahead and len(ahead) == 2 * (r["nfev"] - 1)   # each offered back at the next point
+    assert len(log.submitted) == r["nfev"] + 2 * (r["nfev"] - 1) + 2 * r["njev"]
+    assert log.withdrawn == log.ahead and len(log.ahead) == 2 * (r["nfev"] - 1)   # each offered back at the next point
+
+
+def test_no_speculative_jacobian_points_beside_a_point_already_on_disk():
+    """A resumed fit replays its points from disk: each step's verdict is then immediate, and the
+    points run ahead of a step that is rejected would start on the idle workers before they could be
+    withdrawn. So none are run ahead; the Jacobians ask for theirs."""
+    from poroframe.studies.calibration.optimisers import least_squares_from
+
+    ev, log = _counting_evaluations(done=True)
+    r = least_squares_from(ev, np.array([0.1, 0.1]), max_nfev=3)
+    assert log.ahead == [] and len(log.submitted) == r["nfev"] + 2 * r["njev"]
 
 
 def test_a_speculative_point_is_withdrawn_only_while_it_waits_and_nobody_asked_for_it(wave):

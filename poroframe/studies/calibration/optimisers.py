@@ -65,9 +65,10 @@ def least_squares_from(ev, z_start: np.ndarray, max_nfev: int | None = None) -> 
         for zj in ahead:            # the last point's Jacobian: a new point means its step was rejected
             ev.withdraw(zj)
         ahead.clear()
-        ev.submit(z)                # first: the optimiser needs it before anything else
+        done = ev.submit(z).done()  # first: the optimiser needs it before anything else
         calls[0] += 1               # the Jacobian's points alongside (speculative), unless no step follows
-        for j in free if ev.parallel and calls[0] < max_nfev else ():
+        for j in free if ev.parallel and calls[0] < max_nfev and not done else ():   # or z is on disk:
+            # the step's verdict is then immediate, and a rejected one's points would already run
             zj = z.copy()
             zj[j] += _step(zj, j, h)
             ev.submit(zj, speculative=True)
