@@ -175,19 +175,22 @@ def test_another_calibration_in_the_same_directory_is_refused(roundtrip, tmp_pat
 
 
 def test_the_stamp_ignores_metadata_and_the_keys_every_evaluation_sets():
-    """A base scenario whose fitted keys' defaults or name change holds the same evaluations; any
-    other change does not."""
+    """A base scenario whose fitted keys' defaults or name change holds the same evaluations, and so
+    does one that comes to hold what the set imposes (the runs run the same scenario); any other
+    change does not."""
     from poroframe.studies.calibration import _essential
 
-    def stamp(scenario):
-        return {"scenario": scenario, "set": ["output.every=0"], "probe": "ldf_pct",
+    def stamp(scenario, set_=("output.every=0", "time.dt=0.5")):
+        return {"scenario": scenario, "set": list(set_), "probe": "ldf_pct",
                 "parameters": [{"name": "E", "key": "phases.solid.E", "minimum": 1.0, "maximum": 2.0, "log": False}]}
 
-    base = '[metadata]\nname = "a"\n[phases.solid]\nE = 1.5\nnu = 0.3\n[output]\nplot = true\n'
+    base = '[metadata]\nname = "a"\n[phases.solid]\nE = 1.5\nnu = 0.3\n[time]\ndt = 1.0\n[output]\nplot = true\n'
     assert _essential(stamp(base)) == _essential(stamp(base.replace('"a"', '"b"').replace("1.5", "1.9")
                                                        .replace("true", "false")))
     assert _essential(stamp(base)) != _essential(stamp(base.replace("0.3", "0.4")))
-    assert _essential(stamp(base)) != _essential(stamp(base) | {"set": []})
+    assert _essential(stamp(base)) != _essential(stamp(base, ["output.every=0"]))
+    assert _essential(stamp(base)) == _essential(stamp(base.replace("dt = 1.0", "dt = 0.5"), ["output.every=0"]))
+    assert _essential(stamp(base)) != _essential(stamp(base.replace("dt = 1.0", "dt = 0.25"), ["output.every=0"]))
 
 
 def test_uncertainty_of_a_linear_model_is_the_textbook_one():

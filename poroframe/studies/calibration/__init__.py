@@ -85,11 +85,12 @@ def _log_session(out: Path, wall: float, before: int, after: int) -> None:
 
 def _check_same(out: Path, cal: Calibration) -> None:
     """A calibration directory serves one calibration: its points mean nothing for another. Two
-    calibrations are the same when their set, parameters (keys, bounds, scales), probe and
-    scenario agree; the scenario is compared without its [metadata] and [output] (names, plots,
-    fields: what is written, not what is computed) and without the parameters' keys, which every
-    evaluation sets (so a base scenario whose defaults of those keys change still holds the same
-    evaluations)."""
+    calibrations are the same when their parameters (keys, bounds, scales), probe and the scenario
+    their runs run (the scenario with the set applied) agree; that scenario is compared without its
+    [metadata] and [output] (names, plots, fields: what is written, not what is computed) and
+    without the parameters' keys, which every evaluation sets. So a base scenario whose defaults of
+    those keys change, or which comes to hold what the set imposes, still holds the same
+    evaluations."""
     stamp = {"scenario": sc.dumps(sc.read_toml(cal.scenario)), "set": list(cal.sets),
              "parameters": [{"name": p.name, "key": p.key, "minimum": p.minimum, "maximum": p.maximum,
                              "log": p.log} for p in cal.parameters],
@@ -103,11 +104,11 @@ def _check_same(out: Path, cal: Calibration) -> None:
 
 
 def _essential(stamp: dict) -> dict:
-    """A calibration.json stamp without what the evaluations do not depend on: the scenario's
-    [metadata], its [output] and the values of the keys every evaluation sets (the parameters')."""
+    """A calibration.json stamp as what its evaluations run: the scenario with the set applied, without
+    its [metadata], its [output] and the values of the keys every evaluation sets (the parameters')."""
     import tomllib
 
-    raw = tomllib.loads(stamp["scenario"])
+    raw, _ = sc.apply_overrides(tomllib.loads(stamp["scenario"]), stamp["set"], "calibration.json set")
     raw.pop("metadata", None)
     raw.pop("output", None)
     for p in stamp["parameters"]:
@@ -117,7 +118,7 @@ def _essential(stamp: dict) -> dict:
             node = node.get(t, {}) if isinstance(node, dict) else {}
         if isinstance(node, dict):
             node.pop(last, None)
-    return stamp | {"scenario": sc.dumps(raw)}
+    return {k: v for k, v in stamp.items() if k != "set"} | {"scenario": raw}   # a dict: key order is no difference
 
 
 def _run_compare(cal: Calibration, out: Path, registry) -> list[Path]:
