@@ -52,6 +52,11 @@ FITS = (("phalanx_all", "3-parameter fit (E, α, K)", "phalanx_all"),
         ("phalanx_all_tone_stage2", "vascular-tone model, gate m = 8, from the stage-2 optimum "
          "(E, α, K, L_l, g, τ, P_ref)", "calibration_tone_stage2"))
 TONES = ("phalanx_all_tone", "phalanx_all_tone_gated", "phalanx_all_tone_stage2")   # the figure: the best of these
+# (name, what, directory): refits of the selected model on finer discretisations (issue 18), not
+# rivals in the model choice (their residuals are of another discretisation): listed apart
+REFITS = (("phalanx_all_tone_corrected", "phalanx_all_tone_stage2's model with the defaults' steps on the draft "
+           "mesh (1,733 cells), corrected by quick-mesh runs (9,488 cells) to fit as quick does",
+           "calibration_tone_steps"),)
 
 
 @dataclass(frozen=True)
@@ -118,11 +123,11 @@ def _rel(p: Path) -> str:
         return str(p)
 
 
-def default_fits(overrides: dict[str, Path]) -> list[Fit]:
-    """The fits of the comparison, from ``overrides`` (name -> directory) or their default places
-    (results/DIR, then benchmarks/results/archive/DIR)."""
+def default_fits(overrides: dict[str, Path], fits=FITS) -> list[Fit]:
+    """The fits of the comparison (or ``fits``: REFITS), from ``overrides`` (name -> directory) or
+    their default places (results/DIR, then benchmarks/results/archive/DIR)."""
     return [locate(name, what, [overrides[name]] if name in overrides else
-                   [ROOT / "results" / d, ARCHIVE / d], *stopped) for name, what, d, *stopped in FITS]
+                   [ROOT / "results" / d, ARCHIVE / d], *stopped) for name, what, d, *stopped in fits]
 
 
 # ---------------------------------------------------------------- numbers read from fit.json
@@ -286,8 +291,32 @@ def identifiability_lines(f: Fit, reference: Fit | None) -> list[str]:
     return lines
 
 
-def table(fits: list[Fit]) -> str:
-    """The comparison's Markdown (the missing and unfinished fits listed, not tabulated)."""
+def refit_lines(refits: list[Fit], selected: Fit) -> list[str]:
+    """The selected model's refits: each one's RMSE on its own discretisation and, for a corrected
+    (multi-fidelity) one, the fine runs' RMSE measured at its start and at its result, then their
+    values beside the selected fit's."""
+    lines = ["The model with the lowest BIC, fitted again where its discretisation error is smaller "
+             "(issue 18, `docs/accuracy.md`): the same parameters, median and window; RMSE on the refit's "
+             "own discretisation and, measured by a run, on the fine one.", "",
+             "| refit | model | status | evaluations | RMSE on its discretisation [%-pt] | fine runs | "
+             "fine: RMSE at the start | at the result | where |", "|---|---|---|---:|---:|---:|---:|---:|---|"]
+    for f in refits:
+        where = _rel(f.directory) if f.directory else ""
+        if f.status != "fitted":
+            lines.append(f"| {f.name} | {f.what} | {f.status}{': ' + f.note if f.note else ''} | | | | | | {where} |")
+            continue
+        c = f.summary.get("corrections")
+        fine = (f"| {len(c['records'])} | {c['fine_rmse_at_start']:.2f} | {c['fine_rmse_at_fit']:.2f} " if c
+                else "| 0 | — | — ")
+        lines.append(f"| {f.name} | {f.what} | fitted | {f.summary['evaluations']} | "
+                     f"{fit_row(f.summary)['rmse_pct_points']:.2f} {fine}| {where} |")
+    done = [f for f in refits if f.status == "fitted"]
+    return lines + [""] + (parameter_lines([selected] + done) if done else [])
+
+
+def table(fits: list[Fit], refits: list[Fit] = ()) -> str:
+    """The comparison's Markdown (the missing and unfinished fits listed, not tabulated), then the
+    selected model's ``refits``."""
     done = [f for f in fits if f.status == "fitted"]
     lines = ["# Calibration: the 3-parameter fit, the stage-2 fit and the vascular-tone model", "",
              "Written by `benchmarks/calibration_compare.py` from the `fit.json` of each `poroframe "
@@ -301,6 +330,9 @@ def table(fits: list[Fit]) -> str:
     lines += ["## Identifiability", ""]
     for f in done:
         lines += identifiability_lines(f, done[0])
+    if refits:
+        lines += ["## The selected model refitted on finer discretisations", ""] + refit_lines(
+            list(refits), best_by_bic(done))
     return "\n".join(lines) + "\n"
 
 
@@ -411,7 +443,7 @@ def tone_figure(f: Fit, path: Path, data: Path, tg=None) -> Path:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("fits", nargs="*", metavar="NAME=DIR",
-                        help=f"a fit's directory in place of its default ({', '.join(n for n, *_ in FITS)})")
+                        help=f"a fit's directory in place of its default ({', '.join(n for n, *_ in FITS + REFITS)})")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--figure", type=Path, default=FIGURE)
     parser.add_argument("--data", type=Path, default=DATA, help="the LDF recordings of the corridor")
@@ -419,19 +451,19 @@ def main(argv=None) -> int:
     overrides = {}
     for item in args.fits:
         name, sep, d = item.partition("=")
-        if not sep or name not in {n for n, *_ in FITS}:
+        if not sep or name not in {n for n, *_ in FITS + REFITS}:
             print(f"calibration_compare: {item!r}: expected NAME=DIR with NAME one of "
-                  f"{', '.join(n for n, *_ in FITS)}", file=sys.stderr)
+                  f"{', '.join(n for n, *_ in FITS + REFITS)}", file=sys.stderr)
             return 2
         overrides[name] = Path(d)
     try:
-        fits = default_fits(overrides)
+        fits, refits = default_fits(overrides), default_fits(overrides, REFITS)
     except ValueError as e:
         print(f"calibration_compare: {e}; nothing written", file=sys.stderr)
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(table(fits))
-    print(f"calibration_compare: {args.out} ({', '.join(f'{f.name} {f.status}' for f in fits)})")
+    args.out.write_text(table(fits, refits))
+    print(f"calibration_compare: {args.out} ({', '.join(f'{f.name} {f.status}' for f in fits + refits)})")
     tones = [f for f in fits if f.name in TONES and f.status == "fitted"]
     if tones:
         tone = min(tones, key=lambda f: fit_row(f.summary)["rmse_pct_points"])

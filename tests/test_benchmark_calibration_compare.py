@@ -140,6 +140,37 @@ def test_table_numbers_and_missing_fit(tmp_path, monkeypatch):
     assert "1.000e-09 fixed (if freed: not determined, 294 %)" in text          # 1.96·3/log10(100)
 
 
+def test_a_refit_of_the_selected_model_is_listed_apart(tmp_path, monkeypatch):
+    """A refit on a finer discretisation is not a rival in the model choice: it has its own section,
+    its RMSE on its discretisation and the fine runs' measured RMSE, its values beside the selected
+    fit's; an unfinished one is listed as such."""
+    root = _results(tmp_path)
+    monkeypatch.setattr(cc, "ROOT", tmp_path)
+    monkeypatch.setattr(cc, "ARCHIVE", tmp_path / "archive")
+    fits = cc.default_fits({})
+    refit_dir = root / "calibration_tone_steps"
+    (refit_dir / "evals").mkdir(parents=True)
+    (refit_dir / "evals" / "00000.json").write_text("{}")
+    refits = cc.default_fits({}, cc.REFITS)
+    assert [f.status for f in refits] == ["in progress"]
+    assert "| phalanx_all_tone_corrected |" in cc.table(fits, refits).split("## The selected model refitted")[1]
+    tone = json.loads((root / "calibration_tone" / "fit.json").read_text())
+    tone["parameters"][0] = tone["parameters"][0] | {"value": 8.1e4}
+    records = [{"fine_rmse": 12.7}, {"fine_rmse": 12.3}, {"fine_rmse": 12.1}]
+    (refit_dir / "fit.json").write_text(json.dumps(
+        tone | {"evaluations": 1, "corrections": {"records": records, "fine_rmse_at_start": 12.7,
+                                                  "fine_rmse_at_fit": 12.1}}))
+    refits = cc.default_fits({}, cc.REFITS)
+    text = cc.table(fits, refits)
+    section = text[text.index("## The selected model refitted"):]
+    assert "## Information criteria" not in section and "phalanx_all_tone_corrected" not in \
+        text[:text.index("## The selected model refitted")]
+    row = _row(text, "phalanx_all_tone_corrected", "## The selected model refitted")
+    assert row[2:8] == ["fitted", "1", "1.00", "3", "12.70", "12.10"]
+    values = _row(text, "E", "## The selected model refitted")
+    assert values[1].startswith("**7.200e+04**") and values[2].startswith("**8.100e+04**")   # selected, refit
+
+
 def test_in_progress_and_bad_argument(tmp_path, capsys):
     d = tmp_path / "running"
     (d / "evals" / "00000").mkdir(parents=True)
