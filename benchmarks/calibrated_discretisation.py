@@ -5,13 +5,16 @@ and what its fit to the 44 LDF recordings becomes there (issue 18); resumable ac
         [--work DIR] [--budget-minutes M]
     bin/fenicsx python3 -m benchmarks.calibrated_discretisation report [--results DIR] [--out FILE]
 
-Why. ``scenarios/phalanx_calibrated.toml`` (the model of the main job, oxygen_phalanx.toml) holds the
+Why. ``scenarios/phalanx_calibrated.toml`` (the model of the main job, oxygen_phalanx.toml) held the
 values that ``scenarios/calibrations/phalanx_all_tone_stage2.toml`` fitted on its reduced
 configuration (the generated mesh at half resolution, backward Euler at Δt = 1 s, the geometry
-lagged), and the main job runs it on the draft discretisation. For the study's Set2 mechanics the
-draft is 7.3 %-points RMS from the converged reference; moving the main job to a finer
-discretisation is only right if the fit still holds there. This benchmark runs the calibrated model,
-as fitted, on each discretisation (``CONFIGS``) and reports, per configuration:
+lagged), and the main job ran it on the draft discretisation (``discretisations/phalanx_draft.toml``).
+For the study's Set2 mechanics the draft is 7.3 %-points RMS from the converged reference; moving the
+main job to a finer discretisation is only right if the fit still holds there. This benchmark runs
+that model as fitted — the calibrated model's phases with the stage-2 fit's values, read from its
+archived ``fit.json`` (``FITTED``), whatever phalanx_calibrated.toml ships now — on each
+discretisation (``CONFIGS``), each configuration's overrides applied to the draft's, and reports,
+per configuration:
 
 - the fit's own metric against the median of the 44 recordings (the calibration's target and
   window: RMSE in %-points and the fraction of the time inside the interquartile band), so the
@@ -55,11 +58,13 @@ from poroframe.checkpoint_format import Found, newest_good
 from poroframe.core import scenario as sc
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "scenarios" / "phalanx_calibrated.toml"
+SCENARIO = ROOT / "scenarios" / "phalanx_calibrated.toml"       # the model's phases; values and discretisation below
 CALIBRATION = ROOT / "scenarios" / "calibrations" / "phalanx_all_tone_stage2.toml"
+FITTED = ROOT / "benchmarks" / "results" / "archive" / "calibration_tone_stage2" / "fit.json"   # its values
+DRAFT = ROOT / "scenarios" / "discretisations" / "phalanx_draft.toml"   # every configuration's base
 RESULTS = ROOT / "benchmarks" / "results" / "calibrated_discretisation"
 WORK = Path("/tmp/poroframe-calibrated-discretisation")
-FIT_RMSE = 12.4                  # %-points: the fit's RMSE against the median (phalanx_calibrated.toml)
+FIT_RMSE = 12.4                  # %-points: the stage-2 fit's RMSE against the median (its fit.json)
 OUTPUT_OFF = ("output.every=0", "output.plot=false", "output.fields=[]")
 DISCRETISATION_TABLES = ("geometry", "time", "solver", "checkpoint")   # checkpoint: how often a long run can resume
 STEP_TABLES = ("time", "solver", "checkpoint")
@@ -92,7 +97,7 @@ class Config:
 
 CONFIGS = (
     Config("fit", "the fit's reduced configuration: generated mesh at half resolution, BE, Δt = 1 s, geometry lagged", "", 1),
-    Config("draft", "the main job's today: the draft (generated 1,733 cells, BE, Δt = 1 s, geometry lagged)", "", 1),
+    Config("draft", "the main job's until issue 18: the draft (generated 1,733 cells, BE, Δt = 1 s, geometry lagged)", "", 1),
     Config("draft_steps", "the draft's mesh with the defaults' steps (probe control 0.05, fixed point)",
            "phalanx_set2.toml", 1, STEP_TABLES),
     Config("quick_mesh", "the quick mesh (R3, 9,488 cells) with the draft's steps (BE, Δt = 1 s, geometry lagged)",
@@ -130,13 +135,35 @@ def fit_overrides() -> list[str]:
     return list(sc.read_toml(CALIBRATION)["calibration"]["set"])
 
 
+def fitted_overrides() -> list[str]:
+    """The stage-2 fit's values (``FITTED``) at its parameters' keys, every digit."""
+    from poroframe.studies.calibration import load
+    from poroframe.studies.overrides import override
+
+    values = {p["parameter"]: p["value"] for p in json.loads(FITTED.read_text())["parameters"]}
+    return [override(p.key, values[p.name]) for p in load(CALIBRATION).parameters]
+
+
+def model_overrides() -> list[str]:
+    """The benchmark's model on the draft: the stage-2 values, then the draft's discretisation
+    (``DRAFT``'s keys that differ from the calibrated model's)."""
+    valued, _ = sc.apply_overrides(sc.read_toml(SCENARIO), fitted_overrides())
+    return fitted_overrides() + discretisation_overrides(valued, sc.read_toml(DRAFT), DRAFT.parent)
+
+
+def model() -> dict:
+    """The resolved scenario of the ``draft`` configuration, outputs aside: what the others change."""
+    raw, _ = sc.apply_overrides(sc.read_toml(SCENARIO), model_overrides())
+    return raw
+
+
 def overrides_of(config: Config) -> list[str]:
-    """The ``--set`` list of a configuration's run of the calibrated model."""
+    """The ``--set`` list of a configuration's run of the stage-2 fit's model."""
     if config.name == "fit":
-        return fit_overrides()
+        return model_overrides() + fit_overrides()
     extra = [] if not config.source else discretisation_overrides(
-        sc.read_toml(SCENARIO), sc.read_toml(ROOT / "scenarios" / config.source), ROOT / "scenarios", config.tables)
-    return [*extra, *OUTPUT_OFF]
+        model(), sc.read_toml(ROOT / "scenarios" / config.source), ROOT / "scenarios", config.tables)
+    return [*model_overrides(), *extra, *OUTPUT_OFF]
 
 
 # ---------------------------------------------------------------- running
@@ -283,7 +310,8 @@ def report_md(rows: Sequence[Mapping]) -> str:
     lines = ["# The calibrated model on its discretisations", "",
              "Generated by `bin/fenicsx python3 -m benchmarks.calibrated_discretisation report` from the runs in",
              "`benchmarks/results/calibrated_discretisation/` (how they were run: the module's docstring).",
-             f"`scenarios/phalanx_calibrated.toml` as fitted (its archived RMSE against the median: {FIT_RMSE} %-points),",
+             "The calibrated model with the stage-2 fit's values (`phalanx_all_tone_stage2`, what "
+             f"`scenarios/phalanx_calibrated.toml` shipped until issue 18; its archived RMSE against the median: {FIT_RMSE} %-points),",
              "full protocol. Fit: against the median of the recordings over the calibration's window. Errors:",
              f"against `{ref}`{'' if ref == FINEST else f' (the finest run so far; {FINEST} is to come)'}, RMS (max) over "
              "t = 5–855 s. Wall times: this project's 2-core machine.", "",

@@ -1,6 +1,7 @@
 """benchmarks/calibrated_discretisation.py: its configurations are the shipped discretisations
-applied to the calibrated model, its ``fit`` configuration reproduces the fit's RMSE against the
-44 recordings (a real run, about 40 s), and the report of the committed results holds together."""
+applied to the calibrated model with the stage-2 fit's values, its ``fit`` configuration reproduces
+that fit's RMSE against the 44 recordings (a real run, about 40 s), and the report of the committed
+results holds together."""
 
 from __future__ import annotations
 
@@ -33,12 +34,12 @@ def test_a_configuration_is_the_shipped_discretisation_on_the_calibrated_model(n
                 assert Path(raw[table][key]) == (cd.ROOT / "scenarios" / value).resolve()
             else:
                 assert raw[table][key] == value, f"{table}.{key}"
-    assert raw["phases"] == sc.read_toml(cd.SCENARIO)["phases"]      # the calibrated model's values
+    assert raw["phases"] == cd.model()["phases"]                      # the stage-2 fit's values
     assert raw["output"]["fields"] == [] and raw["output"]["plot"] is False
 
 
 def test_the_split_configurations_change_the_mesh_or_the_steps_only():
-    model = sc.read_toml(cd.SCENARIO)
+    model = cd.model()
     steps, _ = sc.apply_overrides(model, cd.overrides_of(cd.BY_NAME["draft_steps"]))
     mesh, _ = sc.apply_overrides(model, cd.overrides_of(cd.BY_NAME["quick_mesh"]))
     defaults, quick = (sc.read_toml(cd.ROOT / "scenarios" / f) for f in ("phalanx_set2.toml", "phalanx_set2_quick.toml"))
@@ -48,12 +49,24 @@ def test_the_split_configurations_change_the_mesh_or_the_steps_only():
     assert all(mesh["geometry"][k] == v for k, v in quick["geometry"].items())
 
 
-def test_the_fit_configuration_is_the_calibrations_and_the_draft_the_main_jobs():
-    assert cd.overrides_of(cd.BY_NAME["fit"]) == list(sc.read_toml(cd.CALIBRATION)["calibration"]["set"])
-    assert cd.overrides_of(cd.BY_NAME["draft"]) == list(cd.OUTPUT_OFF)
-    main_job = sc.read_toml(cd.ROOT / "scenarios" / "oxygen_phalanx.toml")
-    model = sc.read_toml(cd.SCENARIO)
-    assert all(main_job[t] == model[t] for t in TABLES)
+def test_the_model_is_the_stage2_fit_on_the_draft_and_the_fit_configuration_the_calibrations():
+    """Whatever phalanx_calibrated.toml ships, the benchmark's model is the stage-2 fit's values
+    (archived, every digit) on the draft discretisation, which the main job ran until issue 18."""
+    from poroframe.core.plugin import load_registry
+    from poroframe.studies.calibration import load
+    from poroframe.studies.ranges import scenario_value
+
+    model, registry = cd.model(), load_registry()
+    assert cd.overrides_of(cd.BY_NAME["fit"]) == cd.model_overrides() + list(
+        sc.read_toml(cd.CALIBRATION)["calibration"]["set"])
+    assert cd.overrides_of(cd.BY_NAME["draft"]) == cd.model_overrides() + list(cd.OUTPUT_OFF)
+    draft = sc.read_toml(cd.DRAFT)
+    for t in TABLES:
+        assert all(model[t][k] == v for k, v in draft[t].items()), t
+    fitted = {p["parameter"]: p["value"] for p in json.loads(cd.FITTED.read_text())["parameters"]}
+    scenario = sc.parse(model, "model", registry)
+    for p in load(cd.CALIBRATION, registry).parameters:
+        assert scenario_value(scenario, p.key) == fitted[p.name], p.name
 
 
 def test_the_fit_configuration_reproduces_the_fits_rmse(tmp_path):
@@ -72,24 +85,26 @@ def test_the_fit_configuration_reproduces_the_fits_rmse(tmp_path):
     assert "Not run yet: draft, draft_steps, quick_mesh, quick, defaults." in text
 
 
-def test_the_steps_refit_runs_the_draft_steps_configuration_from_the_shipped_fit():
+def test_the_steps_refit_runs_the_draft_steps_configuration_from_the_stage2_fit():
     """scenarios/calibrations/phalanx_all_tone_steps.toml: its runs are the benchmark's
     ``draft_steps`` configuration (checkpoints off, the tone's gate as fitted) and it starts from
-    the values phalanx_calibrated.toml ships."""
+    the stage-2 fit's values."""
     from poroframe.core.plugin import load_registry
     from poroframe.studies.calibration import load
-    from poroframe.studies.ranges import scenario_value
 
     registry = load_registry()
     cal = load(cd.ROOT / "scenarios" / "calibrations" / "phalanx_all_tone_steps.toml", registry)
-    ignored = ("checkpoint.", "phases.vascular_tone.openness_exponent")
-    assert {s for s in cal.sets if not s.startswith(ignored)} == \
-        {s for s in cd.overrides_of(cd.BY_NAME["draft_steps"]) if not s.startswith(ignored)}
-    assert "checkpoint.every_steps=0" in cal.sets
-    shipped = sc.load(cd.SCENARIO, registry)
-    for p in cal.parameters:
-        assert p.nominal == scenario_value(shipped, p.key), p.name
     assert cal.scenario == (cd.ROOT / "scenarios" / "phalanx_tone.toml").resolve()
+    ran, _ = sc.apply_overrides(sc.read_toml(cal.scenario), list(cal.sets))
+    benchmark, _ = sc.apply_overrides(sc.read_toml(cd.SCENARIO), cd.overrides_of(cd.BY_NAME["draft_steps"]))
+    for t in TABLES:
+        assert ran[t] == benchmark[t], t
+    assert "checkpoint.every_steps=0" in cal.sets
+    assert ran["phases"]["vascular_tone"]["openness_exponent"] == \
+        benchmark["phases"]["vascular_tone"]["openness_exponent"]
+    fitted = {p["parameter"]: p["value"] for p in json.loads(cd.FITTED.read_text())["parameters"]}
+    for p in cal.parameters:
+        assert p.nominal == fitted[p.name], p.name
 
 
 def test_the_committed_report_is_its_results():
