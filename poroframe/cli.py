@@ -180,7 +180,9 @@ def cmd_calibrate(args) -> int:
     out = Path(args.out) if args.out else None
     summary = calibration.execute(Path(args.file), out)
     print(f"poroframe calibrate: {summary['optimiser']}, {summary['evaluations']} evaluations "
-          f"({summary['failed_evaluations']} failed), {summary['wall_s']:.0f} s; objective RMS "
+          f"({summary['failed_evaluations']} failed"
+          + (f", {summary['unrun_evaluations']} never run: withdrawn or stopped" if summary.get("unrun_evaluations") else "")
+          + f"), {summary['wall_s']:.0f} s; objective RMS "
           f"{summary['objective_rms_pct_points']:.2f} %-points")
     for p in summary["parameters"]:
         if p["fitted"]:

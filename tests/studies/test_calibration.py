@@ -144,6 +144,21 @@ def test_killed_evaluation_is_run_again(roundtrip, tmp_path):
     assert again["objective_rms_pct_points"] == pytest.approx(summary["objective_rms_pct_points"], rel=1e-9)
 
 
+def test_a_point_never_run_is_counted_apart_from_the_failed(roundtrip, tmp_path):
+    """A point submitted and withdrawn (or stopped) leaves its evals/NNNNN.json and no finished run:
+    the report counts it as never run, not as failed."""
+    import shutil
+
+    tmp, summary = roundtrip
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out)
+    n = len(list((out / "evals").glob("*.json")))
+    (out / "evals" / f"{n:05d}.json").write_text(json.dumps({"z": [0.9] * 3, "values": {}}) + "\n")
+    again = calibration.execute(tmp / "cal.toml", out, quiet=True)
+    assert (again["failed_evaluations"], again["unrun_evaluations"]) == (0, 1)
+    assert (summary["failed_evaluations"], summary["unrun_evaluations"]) == (0, 0)
+
+
 def test_sigterm_stops_the_running_evaluations_and_the_calibration(data, tmp_path):
     """SIGTERM to ``poroframe calibrate`` with ``jobs = 2`` (its runs started from pool threads) goes
     on to both running evaluations: each checkpoints and stops (``interrupted``, never scored), no

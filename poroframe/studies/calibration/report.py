@@ -90,7 +90,8 @@ def _summary(cal, out, tg, best, starts, rows, unc, unc_all, metric_rows, evalua
         "residuals": {"n": n, "rho_lag1": unc["rho_lag1"], "n_effective": unc["n_effective"], "s_pct_points": unc["s"]},
         "identifiability": analysis.identifiability(cal.names, unc_all),
         "metrics": metric_rows,
-        "evaluations": len(evaluations), "failed_evaluations": sum(e["status"] != "completed" for e in evaluations),
+        "evaluations": len(evaluations), "failed_evaluations": sum(e["status"] == "failed" for e in evaluations),
+        "unrun_evaluations": sum(e["status"] not in ("completed", "failed") for e in evaluations),   # withdrawn or stopped
         "wall_s": round(wall, 1), "wall_s_all_sessions": round(sessions_wall(out), 1),
         "run_wall_s": round(sum(wall_of(out / "evals" / f"{e['index']:05d}") for e in evaluations), 1),
         "out": str(out),
