@@ -296,9 +296,10 @@ def refit_lines(refits: list[Fit], selected: Fit) -> list[str]:
     (multi-fidelity) one, the fine runs' RMSE measured at its start and at its result, then their
     values beside the selected fit's."""
     lines = ["The model with the lowest BIC, fitted again where its discretisation error is smaller "
-             "(issue 18, `docs/accuracy.md`): the same parameters, median and window; RMSE on the refit's "
-             "own discretisation and, measured by a run, on the fine one.", "",
-             "| refit | model | status | evaluations | RMSE on its discretisation [%-pt] | fine runs | "
+             "(issue 18, `docs/accuracy.md`): the same parameters, median and window; the fit's own RMSE (a "
+             "corrected fit's: its runs plus the last fine-minus-coarse difference) and, measured by a run, "
+             "the fine discretisation's.", "",
+             "| refit | model | status | runs | the fit's RMSE [%-pt] | fine runs | "
              "fine: RMSE at the start | at the result | where |", "|---|---|---|---:|---:|---:|---:|---:|---|"]
     for f in refits:
         where = _rel(f.directory) if f.directory else ""
@@ -308,7 +309,9 @@ def refit_lines(refits: list[Fit], selected: Fit) -> list[str]:
         c = f.summary.get("corrections")
         fine = (f"| {len(c['records'])} | {c['fine_rmse_at_start']:.2f} | {c['fine_rmse_at_fit']:.2f} " if c
                 else "| 0 | — | — ")
-        lines.append(f"| {f.name} | {f.what} | fitted | {f.summary['evaluations']} | "
+        unrun = f.summary.get("unrun_evaluations", 0)
+        runs = f.summary["evaluations"] - unrun
+        lines.append(f"| {f.name} | {f.what} | fitted | {runs}{f' (+{unrun} never run)' if unrun else ''} | "
                      f"{fit_row(f.summary)['rmse_pct_points']:.2f} {fine}| {where} |")
     done = [f for f in refits if f.status == "fitted"]
     return lines + [""] + (parameter_lines([selected] + done) if done else [])
@@ -331,7 +334,7 @@ def table(fits: list[Fit], refits: list[Fit] = ()) -> str:
     for f in done:
         lines += identifiability_lines(f, done[0])
     if refits:
-        lines += ["## The selected model refitted on finer discretisations", ""] + refit_lines(
+        lines += ["", "## The selected model refitted on finer discretisations", ""] + refit_lines(
             list(refits), best_by_bic(done))
     return "\n".join(lines) + "\n"
 

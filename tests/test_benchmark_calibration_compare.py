@@ -142,7 +142,7 @@ def test_table_numbers_and_missing_fit(tmp_path, monkeypatch):
 
 def test_a_refit_of_the_selected_model_is_listed_apart(tmp_path, monkeypatch):
     """A refit on a finer discretisation is not a rival in the model choice: it has its own section,
-    its RMSE on its discretisation and the fine runs' measured RMSE, its values beside the selected
+    its fit's RMSE and the fine runs' measured RMSE, its values beside the selected
     fit's; an unfinished one is listed as such."""
     root = _results(tmp_path)
     monkeypatch.setattr(cc, "ROOT", tmp_path)
