@@ -67,8 +67,12 @@ def assert_same_probes(a, b, rtol=1e-8):
 
 
 def short_configuration(path):
-    """What a scenario's short run runs: its content with the short protocol's overrides, its name aside."""
+    """What a scenario's short run runs: its content with the short protocol's overrides, its name
+    aside; a phalanx's draft-mesh keys written out (their values are the generator's defaults, so a
+    scenario that leaves them out runs the same mesh)."""
     raw, _ = apply_overrides(read_toml(path), short(path)[1::2])
+    if raw.get("geometry", {}).get("kind") == "phalanx" and not on_big_mesh(path):
+        raw, _ = apply_overrides(raw, SMALL_MESH)
     return {k: v for k, v in raw.items() if k != "metadata"}
 
 
@@ -90,7 +94,7 @@ RUN = [p for p in distinct(FILES) if p != FULL_PROTOCOL]
 def test_only_identical_short_runs_and_the_full_protocol_run_are_left_out():
     assert FULL_PROTOCOL in FILES and FULL_PROTOCOL not in RUN
     left_out = sorted(p.stem for p in set(FILES) - set(RUN) - {FULL_PROTOCOL})
-    assert left_out == ["phalanx_set1_quick", "phalanx_set2_quick", "phalanx_set3_quick"]
+    assert left_out == ["oxygen_phalanx_quick", "phalanx_set1_quick", "phalanx_set2_quick", "phalanx_set3_quick"]
     for stem in left_out:
         twin = SCENARIOS / (stem.removesuffix("_quick") + ".toml")
         assert short_configuration(SCENARIOS / f"{stem}.toml") == short_configuration(twin)
