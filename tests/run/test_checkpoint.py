@@ -303,7 +303,8 @@ def test_internal_variables_named_like_time_stamps_resume(tmp_path):
     """The oxygen scene's internal variable ``hypoxia_time`` survives a checkpoint (adios4dolfinx
     finds stored functions by splitting their names at ``_time``: before the names were escaped,
     every resume of the main job failed with a KeyError)."""
-    sets = ["--set", "time.end=12", "--set", "checkpoint.every_steps=5", "--set", "output.fields=[]",
+    sets = ["--set", "time.end=12", "--set", "checkpoint.every_steps=5", "--set", "checkpoint.keep=1000",
+            "--set", "output.fields=[]",
             "--set", "output.plot=false", "--set", "output.slices={}"]
     full, part = tmp_path / "full", tmp_path / "part"
     assert run_cli(["run", SCENARIOS / "oxygen_phalanx.toml", "--out", full, "--quiet", *sets]).returncode == 0
@@ -311,7 +312,10 @@ def test_internal_variables_named_like_time_stamps_resume(tmp_path):
     meta = info(part)
     meta["status"] = "interrupted"
     (part / "run.json").write_text(json.dumps(meta))
-    shutil.rmtree(part / "checkpoints" / "step-00000010")
+    later = [d for d in (part / "checkpoints").iterdir() if d.name != "step-00000005"]
+    assert later                                      # the resume from step 5 has steps to redo
+    for d in later:
+        shutil.rmtree(d)
     p = run_cli(["run", "--resume", part, "--quiet"])
     assert p.returncode == 0, p.stderr
     assert "from step 5" in p.stdout

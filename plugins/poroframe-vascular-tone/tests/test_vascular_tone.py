@@ -25,10 +25,22 @@ SCENARIOS = ROOT / "scenarios"
 TAU, P_REF, PERIOD = 10.0, 30.0, 20.0
 LAMBDA = 2 * math.pi / PERIOD
 
-# the oxygenated phalanx, small: coarse generated mesh, one compressed load cycle (load 5-15 s,
-# held to 35 s, released by 45 s), 70 s
+
+
+def _draft_steps() -> list[str]:
+    """The draft discretisation's steps and Newton tolerances (scenarios/discretisations/
+    phalanx_draft.toml: backward Euler at a fixed Δt = 1 s): runs at different gains are compared
+    at the same instants, and their O2 balance at the draft's tight tolerance."""
+    import tomllib
+
+    draft = tomllib.loads((SCENARIOS / "discretisations" / "phalanx_draft.toml").read_text())
+    return [f"{t}.{k}={sc.toml_value(v)}" for t in ("time", "solver") for k, v in draft[t].items()]
+
+
+# the oxygenated phalanx, small: coarse generated mesh, the draft's steps, one compressed load cycle
+# (load 5-15 s, held to 35 s, released by 45 s), 70 s
 SHORT = ["geometry.size_probe=1e-3", "geometry.size_inlet=2e-3", "geometry.size_far=3e-3", "output.every=0",
-         "output.plot=false", "output.fields=[]", "checkpoint.every_steps=0", "time.end=70.0",
+         "output.plot=false", "output.fields=[]", "checkpoint.every_steps=0", *_draft_steps(), "time.end=70.0",
          "curves.protocol.points=[[0.0, 0.0], [5.0, 0.0], [15.0, 15800.0], [35.0, 15800.0], [45.0, 0.0]]"]
 RELEASE = 45.0
 
