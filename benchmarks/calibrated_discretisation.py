@@ -147,23 +147,26 @@ def fitted_overrides() -> list[str]:
 def model_overrides() -> list[str]:
     """The benchmark's model on the draft: the stage-2 values, then the draft's discretisation
     (``DRAFT``'s keys that differ from the calibrated model's)."""
-    valued, _ = sc.apply_overrides(sc.read_toml(SCENARIO), fitted_overrides())
-    return fitted_overrides() + discretisation_overrides(valued, sc.read_toml(DRAFT), DRAFT.parent)
+    values = fitted_overrides()
+    valued, _ = sc.apply_overrides(sc.read_toml(SCENARIO), values)
+    return values + discretisation_overrides(valued, sc.read_toml(DRAFT), DRAFT.parent)
 
 
-def model() -> dict:
-    """The resolved scenario of the ``draft`` configuration, outputs aside: what the others change."""
-    raw, _ = sc.apply_overrides(sc.read_toml(SCENARIO), model_overrides())
+def model(base: Sequence[str] | None = None) -> dict:
+    """The resolved scenario of the ``draft`` configuration (``base``: model_overrides(), if already
+    at hand), outputs aside: what the others change."""
+    raw, _ = sc.apply_overrides(sc.read_toml(SCENARIO), model_overrides() if base is None else base)
     return raw
 
 
 def overrides_of(config: Config) -> list[str]:
     """The ``--set`` list of a configuration's run of the stage-2 fit's model."""
+    base = model_overrides()
     if config.name == "fit":
-        return model_overrides() + fit_overrides()
+        return base + fit_overrides()
     extra = [] if not config.source else discretisation_overrides(
-        model(), sc.read_toml(ROOT / "scenarios" / config.source), ROOT / "scenarios", config.tables)
-    return [*model_overrides(), *extra, *OUTPUT_OFF]
+        model(base), sc.read_toml(ROOT / "scenarios" / config.source), ROOT / "scenarios", config.tables)
+    return [*base, *extra, *OUTPUT_OFF]
 
 
 # ---------------------------------------------------------------- running
