@@ -57,6 +57,7 @@ TONES = ("phalanx_all_tone", "phalanx_all_tone_gated", "phalanx_all_tone_stage2"
 REFITS = (("phalanx_all_tone_corrected", "phalanx_all_tone_stage2's model with the defaults' steps on the draft "
            "mesh (1,733 cells), corrected by quick-mesh runs (9,488 cells) to fit as quick does",
            "calibration_tone_steps"),)
+NAMES = tuple(n for n, *_ in FITS + REFITS)         # what NAME=DIR accepts
 
 
 @dataclass(frozen=True)
@@ -292,9 +293,9 @@ def identifiability_lines(f: Fit, reference: Fit | None) -> list[str]:
 
 
 def refit_lines(refits: list[Fit], selected: Fit) -> list[str]:
-    """The selected model's refits: each one's RMSE on its own discretisation and, for a corrected
-    (multi-fidelity) one, the fine runs' RMSE measured at its start and at its result, then their
-    values beside the selected fit's."""
+    """The selected model's refits: each one's runs and fit RMSE and, for a corrected (multi-fidelity)
+    one, the fine runs' RMSE measured at its start and at its result, then their values beside the
+    selected fit's."""
     lines = ["The model with the lowest BIC, fitted again where its discretisation error is smaller "
              "(issue 18, `docs/accuracy.md`): the same parameters, median and window; the fit's own RMSE (a "
              "corrected fit's: its runs plus the last fine-minus-coarse difference) and, measured by a run, "
@@ -446,7 +447,7 @@ def tone_figure(f: Fit, path: Path, data: Path, tg=None) -> Path:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("fits", nargs="*", metavar="NAME=DIR",
-                        help=f"a fit's directory in place of its default ({', '.join(n for n, *_ in FITS + REFITS)})")
+                        help=f"a fit's directory in place of its default ({', '.join(NAMES)})")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--figure", type=Path, default=FIGURE)
     parser.add_argument("--data", type=Path, default=DATA, help="the LDF recordings of the corridor")
@@ -454,9 +455,9 @@ def main(argv=None) -> int:
     overrides = {}
     for item in args.fits:
         name, sep, d = item.partition("=")
-        if not sep or name not in {n for n, *_ in FITS + REFITS}:
+        if not sep or name not in NAMES:
             print(f"calibration_compare: {item!r}: expected NAME=DIR with NAME one of "
-                  f"{', '.join(n for n, *_ in FITS + REFITS)}", file=sys.stderr)
+                  f"{', '.join(NAMES)}", file=sys.stderr)
             return 2
         overrides[name] = Path(d)
     try:
