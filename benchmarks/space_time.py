@@ -1175,13 +1175,15 @@ def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
     return lines
 
 
-def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion: float = 0.2) -> list[str]:
+def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion: float = 0.2,
+                            partials: Mapping | None = None) -> list[str]:
     """The change of a probe-controlled reference on halving its sizes and its steps, split: in space,
     the runs 1–3 levels coarser at the reference's own tolerance (their differences give the observed
-    order p and the Richardson projection of the change on halving the sizes, e·(1 − 2^-p)); in time,
+    order p and the Richardson projection of the change on halving the sizes, e·(1 − 2^-p)), and the
+    rung one level finer (``finer_rung_lines``; from ``partials`` while it is interrupted); in time,
     measured on a cheaper rung run at the reference's tolerance and at 1/8 of it (Δt ∝ TOL^(1/3): the
     steps halved), taken as independent of the mesh. Their sum bounds the change of both halved
-    (triangle inequality)."""
+    (triangle inequality); with the finer rung completed, its projection is the space part."""
     lines = []
     for s, ref in sorted(refs.items()):
         tol = scheme_parts(ref.scheme)[1]
@@ -1204,6 +1206,10 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
                          f"{change_space:.3f} %-points RMS")
         elif space:
             lines.append("  - the observed order needs a second coarser rung at the same tolerance")
+        finer, change_finer = finer_rung_lines(probes, partials or {}, s, ref)
+        lines += finer
+        if np.isfinite(change_finer):
+            change_space = change_finer
         fine = with_tolerance(ref.scheme, tol / HALF_TOLERANCE)
         pairs = [(g, errors_against(probes[s, Run(s, g, ref.dt, fine).name], probes[s, Run(s, g, ref.dt, ref.scheme).name])[0])
                  for g in halved_step_rungs(probes, s, ref)]
@@ -1224,6 +1230,56 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             lines.append(f"- Set{s}: halving both changes the reference by at most {change_space:.3f} + {change_time:.3f} "
                          f"= {total:.3f} %-points RMS (space part projected; {ok} the < {criterion:g} criterion)")
     return lines
+
+
+def finer_rung_lines(probes: Mapping, partials: Mapping, set_: int, ref: Run) -> tuple[list[str], float]:
+    """The rung one level finer than the reference at its tolerance, against it (measured) — over the
+    times it has reached while it is interrupted (its probes in ``partials``) — and, with the coarsest
+    rung at the same tolerance against that finer run over the same times, the observed order p and the
+    Richardson projection of the reference's space error e and of the change on halving its sizes,
+    e·(1 − 2^-p), with the finer run as the finest (it is the space part of the criterion once the
+    finer run is completed); (the lines, that change or NaN while partial or without an order)."""
+    lvl = rung_level(ref.rung)
+    finer = Run(set_, f"{ref.rung[0]}{lvl + 1}", ref.dt, ref.scheme)
+    done = (set_, finer.name) in probes
+    f = probes.get((set_, finer.name)) if done else partials.get((set_, finer.name))
+    if f is None:
+        return [], math.nan
+    r = probes[set_, ref.name]
+    reached = float(np.asarray(f["time"])[-1])
+    d_b, m_b, n = errors_against(f, r, t_to=reached)
+    span = "" if done else f" over t = {T_STABILISATION:g}–{reached:.0f} s (partial: it has reached t = {reached:.0f} of {float(r['time'][-1]):.0f} s)"
+    lines = [f"- Set{set_}, space: {finer.rung} (one rung finer, twice the cells) at tolerance "
+             f"{scheme_parts(ref.scheme)[1]:g} against the reference{span}: RMSE {d_b:.3f}, max {m_b:.3f} (measured, "
+             f"{n} times)"]
+    coarse = sorted((k for k in (3, 2, 1) if (set_, Run(set_, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme).name) in probes),
+                    reverse=True)
+    if not coarse or not np.isfinite(d_b):
+        return lines, math.nan
+    k = coarse[0]
+    c = Run(set_, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme)
+    d_a = errors_against(f, probes[set_, c.name], t_to=reached)[0]
+    p = observed_order(d_a, d_b, 2.0 ** ((k + 1) / 3), 2.0 ** (1 / 3))
+    e = richardson_error(d_b, 2.0 ** (1 / 3), p) * 2.0 ** (p / 3) if np.isfinite(p) else math.nan   # L_lvl's own
+    change = e * (1 - 2.0 ** -p) if np.isfinite(p) else math.nan
+    lines.append(f"  - {c.rung} against {finer.rung} over the same times: RMSE {d_a:.3f}; observed order p = {p:.2f}; "
+                 f"projection (Richardson, assumes the asymptotic range): the reference's space error {e:.3f}, the "
+                 f"change on halving its sizes {change:.3f} %-points RMS" + ("" if done else " (over those times only)"))
+    return lines, change if done else math.nan
+
+
+def partial_runs(results: Path, refs: Mapping[int, Run]) -> dict[tuple[int, str], dict]:
+    """The probes so far of the interrupted runs other than the references (``.partial.csv``), by
+    (set, the run's 1-rank name): kept apart from the completed runs' probes, which every table uses."""
+    found = {}
+    for path in sorted(Path(results).glob("set*/*.partial.csv")):
+        set_, name = int(path.parent.name[3:]), path.name[:-len(".partial.csv")]
+        base, _, ranks = name.rpartition("_r")
+        name = base if base and ranks.isdigit() else name
+        ref = refs.get(set_)
+        if ref is None or Run(set_, ref.rung, ref.dt, ref.scheme).name != name:
+            found[set_, name] = read_probes(path)
+    return found
 
 
 def pareto_front(points: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -1304,7 +1360,9 @@ def cmd_report(expected: Sequence[Run], refs_all: Mapping[int, Run], args) -> di
     out.mkdir(parents=True, exist_ok=True)
     (out / "space_time.md").write_text(report_md(rows, tables, refs_all, best, incomplete, missing, failed, partial,
                                                  convergence_lines(probes, refs_all)
-                                                 + split_convergence_lines(probes, refs_all), _shown(results)))
+                                                 + split_convergence_lines(probes, refs_all,
+                                                                           partials=partial_runs(results, refs_all)),
+                                                 _shown(results)))
     keys = ["set", "rung", "cells", "dofs", "dt", "scheme", "ranks", "status", "is_reference", "rmse", "max_err",
             "rmse_at5",
             "rmse_time_corrected", "wall_time_s", "peak_memory_mb", "steps", "newton_iterations", "linear_iterations", "segments", "host"]

@@ -336,6 +336,42 @@ def test_split_convergence_separates_space_and_time():
     assert "+ 0.000 =" in lines[-1]                                    # the finest rung's change counts
 
 
+def test_the_finer_rung_gives_the_space_change_measured_partial_then_complete(tmp_path):
+    ref = st.Run(2, "L8", 1.0, "bdf2@0.05", 2)
+    t = np.linspace(0.0, 855.0, 400)
+    shape = np.cos(t / 40.0)
+    exact = 100 + 0.0 * t
+
+    def level(k):                                  # space error 0.3·h^2 with h8 = 1 (order 2)
+        return {"time": t, "ldf_pct": exact + 0.3 * 2.0 ** (2 * (8 - k) / 3) * shape}
+
+    probes = {(2, ref.name): level(8), (2, "L5_1_bdf2@0.05"): level(5)}
+    results = tmp_path / "results"
+    (results / "set2").mkdir(parents=True)
+    half = t <= 300.0
+    st.write_probes(results / "set2" / "L9_1_bdf2@0.05_r2.partial.csv", {"time": t[half], "ldf_pct": level(9)["ldf_pct"][half]})
+    (results / "set2" / "L8_1_bdf2@0.05_r2.partial.csv").write_text("time,ldf_pct\n0,100\n")   # the reference's: not a finer run
+    partials = st.partial_runs(results, {2: ref})
+    assert list(partials) == [(2, "L9_1_bdf2@0.05")]
+    lines = st.split_convergence_lines(probes, {2: ref}, partials=partials)
+    window = (t >= st.T_STABILISATION) & half
+    d98 = 0.3 * (1 - 2.0 ** (-2 / 3)) * np.sqrt(np.mean(shape[window] ** 2))
+    finer = next(x for x in lines if "one rung finer" in x)
+    assert "partial: it has reached t = 300 of 855 s" in finer and f"RMSE {d98:.3f}" in finer
+    order = lines[lines.index(finer) + 1]
+    assert "p = 2.00" in order and "over those times only" in order
+    own = 0.3 * np.sqrt(np.mean(shape[window] ** 2))
+    assert f"space error {own:.3f}" in order and f"halving its sizes {own * 0.75:.3f}" in order
+    probes[2, "L3_1_bdf2@0.00625"] = {"time": t, "ldf_pct": exact + 0.01}
+    probes[2, "L3_1_bdf2@0.05"] = {"time": t, "ldf_pct": exact}
+    assert not any("halving both" in x for x in st.split_convergence_lines(probes, {2: ref}, partials=partials))
+    probes[2, "L9_1_bdf2@0.05"] = level(9)         # completed: its projection is the space part
+    lines = st.split_convergence_lines(probes, {2: ref})
+    full = 0.3 * np.sqrt(np.mean(shape[t >= st.T_STABILISATION] ** 2)) * 0.75
+    assert not any("partial" in x for x in lines)
+    assert f"at most {full:.3f} + 0.010 = {full + 0.01:.3f}" in lines[-1] and "; meets the" in lines[-1]
+
+
 def test_without_reference_leaves_the_references_out(capsys):
     args = ["plan", "--sets", "1", "--levels", "3", "--dt", "1", "--schemes", "bdf2@0.05", "--ranks", "2",
             "--work", "/nonexistent-space-time"]
