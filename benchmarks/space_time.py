@@ -115,6 +115,7 @@ ADAPTIVE_STEPS = (257, 0.05)   # accepted steps at tolerance 0.05 over the full 
 # FIXED_POINT_ITERATIONS re-solves (solver.geometry_iterations), instead of lagged at the step's start as
 # the published scheme does (benchmarks/results/geometry_fixed_point/README.md)
 FIXED_POINT, FIXED_POINT_ITERATIONS = "+fp", 5
+SPACE_STEPS = (4, 3, 2, 1)      # the coarser rungs (levels below the reference) the space split uses
 HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every Δt doubled = TOL × 8
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
 # (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
@@ -1178,7 +1179,7 @@ def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
 def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion: float = 0.2,
                             partials: Mapping | None = None) -> list[str]:
     """The change of a probe-controlled reference on halving its sizes and its steps, split: in space,
-    the runs 1–3 levels coarser at the reference's own tolerance (their differences give the observed
+    the runs 1–4 levels coarser at the reference's own tolerance (the two finest of them give the observed
     order p and the Richardson projection of the change on halving the sizes, e·(1 − 2^-p)), and the
     rung one level finer (``finer_rung_lines``; from ``partials`` while it is interrupted); in time,
     measured on a cheaper rung run at the reference's tolerance and at 1/8 of it (Δt ∝ TOL^(1/3): the
@@ -1191,13 +1192,13 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
         if tol is None or lvl is None or (s, ref.name) not in probes:
             continue
         r = probes[s, ref.name]
-        space = {k: errors_against(r, probes[s, c.name])[0] for k in (3, 2, 1)
+        space = {k: errors_against(r, probes[s, c.name])[0] for k in SPACE_STEPS
                  if (s, (c := Run(s, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme)).name) in probes}
         for k, d in sorted(space.items(), reverse=True):
             lines.append(f"- Set{s}, space: {ref.rung[0]}{lvl - k} at the reference's tolerance {tol:g} against it: RMSE {d:.3f}")
         change_space = math.nan
         if len(space) >= 2:
-            (ka, da), (kb, db) = sorted(space.items(), reverse=True)[:2]
+            (kb, db), (ka, da) = sorted(space.items())[:2]          # the two finest: nearest the asymptote
             p = observed_order(da, db, 2.0 ** (ka / 3), 2.0 ** (kb / 3))
             e = richardson_error(da, 2.0 ** (ka / 3), p)
             change_space = e * (1 - 2.0 ** -p) if np.isfinite(p) else math.nan
@@ -1229,12 +1230,25 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             ok = "meets" if total < criterion else "does NOT meet"
             lines.append(f"- Set{s}: halving both changes the reference by at most {change_space:.3f} + {change_time:.3f} "
                          f"= {total:.3f} %-points RMS (space part projected; {ok} the < {criterion:g} criterion)")
+        finest = with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** 2)     # the halved steps halved again
+        again = [(g, errors_against(probes[s, Run(s, g, ref.dt, finest).name], probes[s, Run(s, g, ref.dt, fine).name])[0])
+                 for g, _ in pairs if (s, Run(s, g, ref.dt, finest).name) in probes]
+        for g, d in again:
+            lines.append(f"- Set{s}, time: {g} at tolerance {tol / HALF_TOLERANCE:g} against {g} at "
+                         f"{tol / HALF_TOLERANCE ** 2:g} (the halved steps halved again): RMSE {d:.3f} (measured; the "
+                         "change on halving the time-corrected reference's steps)")
+        if np.isfinite(change_space) and again:
+            total = change_space + again[-1][1]
+            ok = "meets" if total < criterion else "does NOT meet"
+            lines.append(f"- Set{s}: halving both changes the time-corrected reference by at most {change_space:.3f} + "
+                         f"{again[-1][1]:.3f} = {total:.3f} %-points RMS (space part projected; {ok} the < {criterion:g} "
+                         "criterion)")
     return lines
 
 
 def finer_rung_lines(probes: Mapping, partials: Mapping, set_: int, ref: Run) -> tuple[list[str], float]:
     """The rung one level finer than the reference at its tolerance, against it (measured) — over the
-    times it has reached while it is interrupted (its probes in ``partials``) — and, with the coarsest
+    times it has reached while it is interrupted (its probes in ``partials``) — and, with the finest coarser
     rung at the same tolerance against that finer run over the same times, the observed order p and the
     Richardson projection of the reference's space error e and of the change on halving its sizes,
     e·(1 − 2^-p), with the finer run as the finest (it is the space part of the criterion once the
@@ -1252,11 +1266,10 @@ def finer_rung_lines(probes: Mapping, partials: Mapping, set_: int, ref: Run) ->
     lines = [f"- Set{set_}, space: {finer.rung} (one rung finer, twice the cells) at tolerance "
              f"{scheme_parts(ref.scheme)[1]:g} against the reference{span}: RMSE {d_b:.3f}, max {m_b:.3f} (measured, "
              f"{n} times)"]
-    coarse = sorted((k for k in (3, 2, 1) if (set_, Run(set_, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme).name) in probes),
-                    reverse=True)
+    coarse = sorted(k for k in SPACE_STEPS if (set_, Run(set_, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme).name) in probes)
     if not coarse or not np.isfinite(d_b):
         return lines, math.nan
-    k = coarse[0]
+    k = coarse[0]                                   # the finest coarser rung: nearest the asymptote
     c = Run(set_, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme)
     d_a = errors_against(f, probes[set_, c.name], t_to=reached)[0]
     p = observed_order(d_a, d_b, 2.0 ** ((k + 1) / 3), 2.0 ** (1 / 3))

@@ -320,8 +320,9 @@ def test_split_convergence_separates_space_and_time():
     probes = {(1, ref.name): {"time": t, "ldf_pct": 100 + 0.05 * shape}}
     for k in (3, 2):                                 # space error 0.05·h with h8 = 1 (order 1)
         probes[1, f"L{8 - k}_1_bdf2@0.05"] = {"time": t, "ldf_pct": 100 + 0.05 * 2.0 ** (k / 3) * shape}
+    probes[1, "L4_1_bdf2@0.05"] = {"time": t, "ldf_pct": 100 + 0.5 * shape}   # pre-asymptotic: not used
     lines = st.split_convergence_lines(probes, {1: ref})
-    assert any("p = 1.00" in x for x in lines)
+    assert any("p = 1.00 (L5, L6)" in x for x in lines) and any("L4 at the reference's" in x for x in lines)
     assert any("needs a rung run at tolerances 0.05 and 0.00625" in x for x in lines)
     probes[1, "L3_1_bdf2@0.00625"] = {"time": t, "ldf_pct": 100 + 0.02 * np.sin(t / 30.0)}
     probes[1, "L3_1_bdf2@0.05"] = {"time": t, "ldf_pct": 100 + 0.02 * np.sin(t / 30.0) + 0.03}
@@ -370,6 +371,10 @@ def test_the_finer_rung_gives_the_space_change_measured_partial_then_complete(tm
     full = 0.3 * np.sqrt(np.mean(shape[t >= st.T_STABILISATION] ** 2)) * 0.75
     assert not any("partial" in x for x in lines)
     assert f"at most {full:.3f} + 0.010 = {full + 0.01:.3f}" in lines[-1] and "; meets the" in lines[-1]
+    probes[2, "L3_1_bdf2@0.00078125"] = {"time": t, "ldf_pct": exact + 0.014}     # halved again: 0.004 more
+    lines = st.split_convergence_lines(probes, {2: ref})
+    assert "(the halved steps halved again): RMSE 0.004" in lines[-2]
+    assert f"time-corrected reference by at most {full:.3f} + 0.004 = {full + 0.004:.3f}" in lines[-1]
 
 
 def test_without_reference_leaves_the_references_out(capsys):
