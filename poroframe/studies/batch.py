@@ -44,6 +44,14 @@ def wall_of(run_dir: Path) -> float:
         return 0.0
 
 
+def raise_if_interrupted(statuses: Sequence[str | None], what: str, again: str) -> None:
+    """Raise :class:`RunStopped` ("``what`` stopped by a signal; ``again``") if any of ``statuses``
+    (:func:`run_point`'s) is ``interrupted``: a run a signal stopped is no result, and the study
+    that needs it stops too, to be run again."""
+    if "interrupted" in statuses:
+        raise RunStopped(f"{what} stopped by a signal; {again}")
+
+
 def run_point(scenario: Path, sets: Sequence[str], run_dir: Path, *, in_process: bool = False,
               ranks: int = 1, registry=None) -> str:
     """Run ``scenario`` with ``--set`` values ``sets`` into ``run_dir`` unless it already ended

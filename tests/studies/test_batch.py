@@ -5,7 +5,8 @@ import json
 
 import pytest
 
-from poroframe.studies.batch import message_of, run_point, status_of
+from poroframe.errors import RunStopped
+from poroframe.studies.batch import message_of, raise_if_interrupted, run_point, status_of
 from tests.helpers import SCENARIOS
 
 SCENARIO = SCENARIOS / "terzaghi_column.toml"
@@ -87,3 +88,9 @@ def test_sigterm_to_the_caller_stops_a_two_rank_run_which_checkpoints(tmp_path):
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0 and out.strip() == "interrupted", (proc.returncode, out)
     assert status_of(tmp_path / "q") == "interrupted" and "stopped by SIGUSR1" in message_of(tmp_path / "q")
+
+
+def test_an_interrupted_status_among_others_stops_the_study_naming_the_run():
+    raise_if_interrupted(["completed", "failed", None], "evaluation e1", "run it again")   # none stopped
+    with pytest.raises(RunStopped, match=r"^evaluation e1 stopped by a signal; run it again$"):
+        raise_if_interrupted(["completed", "interrupted"], "evaluation e1", "run it again")

@@ -8,9 +8,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from poroframe.core import scenario as sc
-from poroframe.errors import RunStopped, ScenarioError, SolveError
+from poroframe.errors import ScenarioError, SolveError
 from poroframe.run.output import atomic_write
-from poroframe.studies.batch import run_point, status_of, stop_signals_forwarded
+from poroframe.studies.batch import raise_if_interrupted, run_point, status_of, stop_signals_forwarded
 from poroframe.studies.calibration import correction
 from poroframe.studies.calibration.analysis import DETERMINED, metrics, uncertainty
 from poroframe.studies.calibration.evaluations import PENALTY, Evaluations, residuals_of, simulated, weights
@@ -129,7 +129,5 @@ def _run_compare(cal: Calibration, out: Path, registry) -> list[Path]:
         statuses = list(pool.map(lambda c, d: run_point(c, list(cal.sets), d, in_process=jobs == 0,
                                                         ranks=cal.table["ranks"], registry=registry),
                                  cal.compare, dirs))
-    if "interrupted" in statuses:
-        raise RunStopped(f"a compare run in {out / 'compare'} was stopped by a signal; run the calibration "
-                         "again to go on")
+    raise_if_interrupted(statuses, f"a compare run in {out / 'compare'}", "run the calibration again to go on")
     return dirs

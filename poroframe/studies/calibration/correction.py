@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from poroframe.errors import RunStopped, ScenarioError, SolveError
+from poroframe.errors import ScenarioError, SolveError
 from poroframe.studies import overrides
-from poroframe.studies.batch import message_of, run_point
+from poroframe.studies.batch import message_of, raise_if_interrupted, run_point
 
 COLUMNS = ("time", "discrepancy")      # s from the end of the stabilisation; probe unit
 
@@ -88,8 +88,7 @@ def run_fine(cal, values, run_dir: Path, registry=None) -> Path:
     sets = overrides.at_point(list(cal.sets) + list(cal.fine_sets), cal.parameters, values)
     status = run_point(cal.scenario, sets, run_dir, in_process=cal.table["jobs"] == 0,
                        ranks=cal.table["fine_ranks"], registry=registry)
-    if status == "interrupted":
-        raise RunStopped(f"fine run {run_dir} stopped by a signal; run the calibration again to go on")
+    raise_if_interrupted([status], f"fine run {run_dir}", "run the calibration again to go on")
     if status != "completed":
         raise SolveError(f"fine run {run_dir} failed, so the fit cannot be corrected there: "
                          f"{message_of(run_dir)[-500:]}")

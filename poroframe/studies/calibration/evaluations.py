@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from poroframe.core import scenario as sc
-from poroframe.errors import RunStopped, ScenarioError
+from poroframe.errors import ScenarioError
 from poroframe.run.output import atomic_write
 from poroframe.studies import overrides, scheduler
-from poroframe.studies.batch import message_of, run_point, status_of
+from poroframe.studies.batch import message_of, raise_if_interrupted, run_point, status_of
 from poroframe.studies.ranges import to_values
 
 PENALTY = 1000.0                    # the residual of a failed evaluation [probe unit]
@@ -147,9 +147,8 @@ class Evaluations:
     def _run(self, key, run_dir: Path) -> Path:
         status = run_point(self.cal.scenario, self.sets(key), run_dir, in_process=self.cal.table["jobs"] == 0,
                            ranks=self.cal.table["ranks"], registry=self.registry)
-        if status == "interrupted":     # stopped by a signal: not a result, never scored
-            raise RunStopped(f"evaluation {run_dir} stopped by a signal; run the calibration again to go on "
-                             "(it is started again)")
+        raise_if_interrupted([status], f"evaluation {run_dir}",     # not a result, never scored
+                             "run the calibration again to go on (it is started again)")
         return run_dir
 
     def run_dir(self, z) -> Path:
