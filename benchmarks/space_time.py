@@ -290,6 +290,12 @@ def coarser(run: Run, levels: int) -> Run:
     return Run(run.set, f"{run.rung[0]}{lvl - levels}", run.dt, with_tolerance(run.scheme, tol * 2.0 ** levels))
 
 
+def rung_below(run: Run, levels: int) -> Run:
+    """The 1-rank run ``levels`` refinement levels coarser in space only (negative: finer), at the
+    same Δt and scheme."""
+    return Run(run.set, f"{run.rung[0]}{rung_level(run.rung) - levels}", run.dt, run.scheme)
+
+
 def observed_order(d_a: float, d_b: float, r_a: float, r_b: float) -> float:
     """The order p with (r_a^p − 1)/(r_b^p − 1) = d_a/d_b: d_a, d_b the differences of two coarser
     runs from a finest one whose sizes are r_a > r_b > 1 times the finest's, if each error is C·h^p
@@ -1193,7 +1199,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             continue
         r = probes[s, ref.name]
         space = {k: errors_against(r, probes[s, c.name])[0] for k in SPACE_STEPS
-                 if (s, (c := Run(s, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme)).name) in probes}
+                 if (s, (c := rung_below(ref, k)).name) in probes}
         for k, d in sorted(space.items(), reverse=True):
             lines.append(f"- Set{s}, space: {ref.rung[0]}{lvl - k} at the reference's tolerance {tol:g} against it: RMSE {d:.3f}")
         change_space = math.nan
@@ -1226,10 +1232,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             lines.append(f"  - the change on halving the steps, {ga} against {gb}: RMSE {dd:.3f} (how much the time "
                          "error depends on the mesh)")
         if np.isfinite(change_space) and np.isfinite(change_time):
-            total = change_space + change_time
-            ok = "meets" if total < criterion else "does NOT meet"
-            lines.append(f"- Set{s}: halving both changes the reference by at most {change_space:.3f} + {change_time:.3f} "
-                         f"= {total:.3f} %-points RMS (space part projected; {ok} the < {criterion:g} criterion)")
+            lines.append(criterion_line(s, "the reference", change_space, change_time, criterion))
         finest = with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** 2)     # the halved steps halved again
         again = [(g, errors_against(probes[s, Run(s, g, ref.dt, finest).name], probes[s, Run(s, g, ref.dt, fine).name])[0])
                  for g, _ in pairs if (s, Run(s, g, ref.dt, finest).name) in probes]
@@ -1238,12 +1241,16 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
                          f"{tol / HALF_TOLERANCE ** 2:g} (the halved steps halved again): RMSE {d:.3f} (measured; the "
                          "change on halving the time-corrected reference's steps)")
         if np.isfinite(change_space) and again:
-            total = change_space + again[-1][1]
-            ok = "meets" if total < criterion else "does NOT meet"
-            lines.append(f"- Set{s}: halving both changes the time-corrected reference by at most {change_space:.3f} + "
-                         f"{again[-1][1]:.3f} = {total:.3f} %-points RMS (space part projected; {ok} the < {criterion:g} "
-                         "criterion)")
+            lines.append(criterion_line(s, "the time-corrected reference", change_space, again[-1][1], criterion))
     return lines
+
+
+def criterion_line(set_: int, what: str, space: float, time: float, criterion: float) -> str:
+    """The verdict on halving both sizes and steps of ``what``: the sum of the two parts against ``criterion``."""
+    total = space + time
+    ok = "meets" if total < criterion else "does NOT meet"
+    return (f"- Set{set_}: halving both changes {what} by at most {space:.3f} + {time:.3f} = {total:.3f} %-points "
+            f"RMS (space part projected; {ok} the < {criterion:g} criterion)")
 
 
 def finer_rung_lines(probes: Mapping, partials: Mapping, set_: int, ref: Run) -> tuple[list[str], float]:
@@ -1253,8 +1260,7 @@ def finer_rung_lines(probes: Mapping, partials: Mapping, set_: int, ref: Run) ->
     Richardson projection of the reference's space error e and of the change on halving its sizes,
     e·(1 − 2^-p), with the finer run as the finest (it is the space part of the criterion once the
     finer run is completed); (the lines, that change or NaN while partial or without an order)."""
-    lvl = rung_level(ref.rung)
-    finer = Run(set_, f"{ref.rung[0]}{lvl + 1}", ref.dt, ref.scheme)
+    finer = rung_below(ref, -1)
     done = (set_, finer.name) in probes
     f = probes.get((set_, finer.name)) if done else partials.get((set_, finer.name))
     if f is None:
@@ -1266,11 +1272,11 @@ def finer_rung_lines(probes: Mapping, partials: Mapping, set_: int, ref: Run) ->
     lines = [f"- Set{set_}, space: {finer.rung} (one rung finer, twice the cells) at tolerance "
              f"{scheme_parts(ref.scheme)[1]:g} against the reference{span}: RMSE {d_b:.3f}, max {m_b:.3f} (measured, "
              f"{n} times)"]
-    coarse = sorted(k for k in SPACE_STEPS if (set_, Run(set_, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme).name) in probes)
+    coarse = sorted(k for k in SPACE_STEPS if (set_, rung_below(ref, k).name) in probes)
     if not coarse or not np.isfinite(d_b):
         return lines, math.nan
     k = coarse[0]                                   # the finest coarser rung: nearest the asymptote
-    c = Run(set_, f"{ref.rung[0]}{lvl - k}", ref.dt, ref.scheme)
+    c = rung_below(ref, k)
     d_a = errors_against(f, probes[set_, c.name], t_to=reached)[0]
     p = observed_order(d_a, d_b, 2.0 ** ((k + 1) / 3), 2.0 ** (1 / 3))
     e = richardson_error(d_b, 2.0 ** (1 / 3), p) * 2.0 ** (p / 3) if np.isfinite(p) else math.nan   # L_lvl's own
