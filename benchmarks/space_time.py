@@ -1292,6 +1292,8 @@ def partial_runs(results: Path, refs: Mapping[int, Run]) -> dict[tuple[int, str]
     (set, the run's 1-rank name): kept apart from the completed runs' probes, which every table uses."""
     found = {}
     for path in sorted(Path(results).glob("set*/*.partial.csv")):
+        if not path.parent.name[3:].isdigit():      # not a set's folder
+            continue
         set_, name = int(path.parent.name[3:]), path.name[:-len(".partial.csv")]
         base, _, ranks = name.rpartition("_r")
         name = base if base and ranks.isdigit() else name

@@ -352,6 +352,8 @@ def test_the_finer_rung_gives_the_space_change_measured_partial_then_complete(tm
     half = t <= 300.0
     st.write_probes(results / "set2" / "L9_1_bdf2@0.05_r2.partial.csv", {"time": t[half], "ldf_pct": level(9)["ldf_pct"][half]})
     (results / "set2" / "L8_1_bdf2@0.05_r2.partial.csv").write_text("time,ldf_pct\n0,100\n")   # the reference's: not a finer run
+    (results / "setup").mkdir()
+    (results / "setup" / "x.partial.csv").write_text("time,ldf_pct\n0,100\n")         # not a set's folder
     partials = st.partial_runs(results, {2: ref})
     assert list(partials) == [(2, "L9_1_bdf2@0.05")]
     lines = st.split_convergence_lines(probes, {2: ref}, partials=partials)
