@@ -117,6 +117,14 @@ ADAPTIVE_STEPS = (257, 0.05)   # accepted steps at tolerance 0.05 over the full 
 FIXED_POINT, FIXED_POINT_ITERATIONS = "+fp", 5
 SPACE_STEPS = (4, 3, 2, 1)      # the coarser rungs (levels below the reference) the space split uses
 HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every Δt doubled = TOL × 8
+# The time ladder: fixed-step BDF2 on TIME_LADDER_RUNG in the reference's scheme and geometry at these Δt
+# [s], every step halved exactly (``time_ladder``). Probe control at tolerance / 8 halves the steps only
+# where nothing else sets them: the cap ADAPTIVE_DT_MAX, the restarts at Δt where a load starts and the
+# growth limit after them do not scale with the tolerance (on Set3's L3, 0.05 → 0.00625 → 0.00078125
+# changed ldf_pct by 0.125 and then 0.136 RMS over t < 350 s; findings, 2026-12-24 fifteenth try).
+TIME_LADDER_RUNG, TIME_LADDER_DTS = "L3", (1.0, 0.5, 0.25)
+SCHEME_ORDER = {"backward_euler": 1, "bdf2": 2}
+ORDER_SLACK = 0.5       # an observed order within this of the scheme's: the asymptotic range, extrapolated
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
 # (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
 REF_LEVEL, REF_DT, REF_SCHEME = 8, 1.0, "bdf2@0.05"
@@ -220,6 +228,17 @@ def with_tolerance(scheme: str, tol: float) -> str:
     """The probe-controlled scheme like ``scheme`` (its time scheme, its geometry) at tolerance ``tol``."""
     base = scheme_parts(scheme)[0]
     return f"{base}{ADAPTIVE}{tol:g}" + (FIXED_POINT if fixed_point(scheme)[1] else "")
+
+
+def fixed_steps(scheme: str) -> str:
+    """``"bdf2@0.05+fp"`` → ``"bdf2+fp"``: the time scheme and geometry of ``scheme`` at fixed steps."""
+    return scheme_parts(scheme)[0] + (FIXED_POINT if fixed_point(scheme)[1] else "")
+
+
+def time_ladder(ref: Run) -> list[Run]:
+    """The fixed-step runs of ``ref``'s time ladder, coarsest first: TIME_LADDER_RUNG at each of
+    TIME_LADDER_DTS in ``ref``'s scheme and geometry without probe control, on ``ref``'s ranks."""
+    return [Run(ref.set, TIME_LADDER_RUNG, d, fixed_steps(ref.scheme), ref.ranks) for d in TIME_LADDER_DTS]
 
 
 def scheme_parts(scheme: str) -> tuple[str, float | None]:
@@ -378,7 +397,7 @@ def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequenc
     """The default plan: the families of ``LADDER`` for each set, the reference's checks — the runs
     1–3 levels coarser in space and time (``coarser``; 3 levels: its half resolution) and the
     time check (``TIME_CHECK_RUNGS`` at its tolerance and at 1/HALF_TOLERANCE of it), in the
-    reference's scheme — and the reference itself, each once, in a stable order. The reference:
+    reference's scheme, and its fixed-step time ladder (``time_ladder``) — and the reference itself, each once, in a stable order. The reference:
     ``ref`` for every set (its set replaced), by default each set's own (``reference_of(s,
     ranks=REF_RANKS)``: Set3's with the geometry fixed point)."""
     runs: list[Run] = []
@@ -391,6 +410,7 @@ def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequenc
             runs += [Run(s, c.rung, c.dt, c.scheme, r.ranks) for c in (coarser(r, k) for k in (1, 2, 3))]
             runs += [Run(s, g, r.dt, with_tolerance(r.scheme, t), r.ranks)
                      for g in TIME_CHECK_RUNGS for t in (tol, tol / HALF_TOLERANCE)]
+            runs += time_ladder(r)
         runs.append(r)
     return list(dict.fromkeys(runs))
 
@@ -1190,7 +1210,9 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
     rung one level finer (``finer_rung_lines``; from ``partials`` while it is interrupted); in time,
     measured on a cheaper rung run at the reference's tolerance and at 1/8 of it (Δt ∝ TOL^(1/3): the
     steps halved), taken as independent of the mesh. Their sum bounds the change of both halved
-    (triangle inequality); with the finer rung completed, its projection is the space part."""
+    (triangle inequality); with the finer rung completed, its projection is the space part. The
+    fixed-step time ladder (``time_ladder_lines``) gives the time part without probe control's
+    caveats: the reference's own time error estimated against the extrapolated fixed-step solution."""
     lines = []
     for s, ref in sorted(refs.items()):
         tol = scheme_parts(ref.scheme)[1]
@@ -1242,7 +1264,64 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
                          "change on halving the time-corrected reference's steps)")
         if np.isfinite(change_space) and again:
             lines.append(criterion_line(s, "the time-corrected reference", change_space, again[-1][1], criterion))
+        ladder_lines, time_error = time_ladder_lines(probes, s, ref)
+        lines += ladder_lines
+        if np.isfinite(change_space) and np.isfinite(time_error):
+            lines.append(criterion_line(s, "the reference (time part: its time error from the fixed-step ladder)",
+                                        change_space, time_error, criterion))
     return lines
+
+
+def time_ladder_lines(probes: Mapping, set_: int, ref: Run) -> tuple[list[str], float]:
+    """The fixed-step time ladder of ``ref`` (``time_ladder``): each Δt against the next (halved), the
+    observed order p of those differences (d_k = C·Δt_k^p: d_1/d_2 = 2^p), the Richardson estimate of the
+    finest run's own error d_2/(2^p − 1) and, where p is within ORDER_SLACK of the scheme's order (the
+    asymptotic range; otherwise no extrapolation), each probe-controlled run of the rung in ``ref``'s scheme
+    (at its tolerance, /8 and /64) against the extrapolated solution u_4 + (u_4 − u_2)/(2^p − 1) (its time
+    error, estimated; taken as the reference's, as far as the time error does not depend on the mesh);
+    (the lines, that estimate for the reference's tolerance, or NaN)."""
+    tol = scheme_parts(ref.scheme)[1]
+    runs = [Run(set_, r.rung, r.dt, r.scheme) for r in time_ladder(ref)]        # 1-rank names
+    have = [(r, probes[set_, r.name]) for r in runs if (set_, r.name) in probes]
+    if len(have) < 2:
+        return [f"- Set{set_}, time (fixed steps): needs " + ", ".join(r.name for r in runs
+                                                                       if (set_, r.name) not in probes)], math.nan
+    lines, diffs = [], []
+    for (a, pa), (b, pb) in zip(have, have[1:]):
+        d, m, _ = errors_against(pb, pa)
+        diffs.append((a.dt / b.dt, d))
+        lines.append(f"- Set{set_}, time (fixed steps): {a.rung} at Δt = {a.dt:g} s against Δt = {b.dt:g} s "
+                     f"({fixed_steps(ref.scheme)}): RMSE {d:.3f}, max {m:.3f} (measured)")
+    if len(diffs) < 2 or not all(math.isclose(r, 2.0) for r, _ in diffs):
+        return lines, math.nan
+    (_, d1), (_, d2) = diffs[-2:]
+    p = math.log2(d1 / d2) if d1 > 0 and d2 > 0 else math.nan
+    if not (np.isfinite(p) and p > 0):
+        lines.append(f"  - no observed order (the differences do not shrink: {d1:.3f}, {d2:.3f})")
+        return lines, math.nan
+    order = SCHEME_ORDER[scheme_parts(ref.scheme)[0]]
+    if abs(p - order) > ORDER_SLACK:
+        lines.append(f"  - observed order p = {p:.2f}, not the scheme's {order} (± {ORDER_SLACK:g}): not in the "
+                     "asymptotic range, so no extrapolation")
+        return lines, math.nan
+    e = d2 / (2.0 ** p - 1.0)
+    lines.append(f"  - observed order p = {p:.2f}; projection (Richardson, assumes the asymptotic range): the "
+                 f"Δt = {have[-1][0].dt:g} s run's own time error {e:.3f} %-points RMS")
+    (_, coarse), (_, fine) = have[-2], have[-1]
+    t = np.asarray(fine["time"])
+    u_fine = np.asarray(fine["ldf_pct"])
+    extrapolated = {"time": t, "ldf_pct": u_fine + (u_fine - np.interp(t, coarse["time"], coarse["ldf_pct"]))
+                    / (2.0 ** p - 1.0)}
+    own = math.nan
+    for k in range(3):
+        run = Run(set_, TIME_LADDER_RUNG, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** k))
+        if (set_, run.name) not in probes:
+            continue
+        d, m, _ = errors_against(extrapolated, probes[set_, run.name])
+        own = d if k == 0 else own
+        lines.append(f"  - {run.rung} at tolerance {tol / HALF_TOLERANCE ** k:g} against the extrapolated "
+                     f"solution: RMSE {d:.3f}, max {m:.3f} (its time error, estimated)")
+    return lines, own
 
 
 def criterion_line(set_: int, what: str, space: float, time: float, criterion: float) -> str:

@@ -329,12 +329,52 @@ def test_split_convergence_separates_space_and_time():
     lines = st.split_convergence_lines(probes, {1: ref})
     keep = t >= st.T_STABILISATION
     space = 0.05 * np.sqrt(np.mean(shape[keep] ** 2)) * 0.5          # own error × (1 − 2^-1)
-    last = lines[-1]
-    assert "0.030 (measured)" in lines[-2] and f"{space:.3f} + 0.030" in last and "meets" in last
+    last = next(x for x in lines if "halving both" in x)
+    assert "0.030 (measured)" in lines[lines.index(last) - 1] and f"{space:.3f} + 0.030" in last and "meets" in last
+    assert "time (fixed steps): needs L3_1_bdf2, L3_0.5_bdf2, L3_0.25_bdf2" in lines[-1]
     probes[1, "L5_1_bdf2@0.00625"] = dict(probes[1, "L5_1_bdf2@0.05"])      # no time error on L5
     lines = st.split_convergence_lines(probes, {1: ref})
     assert any("L3 against L5: RMSE 0.030" in x for x in lines)      # 0.03 shift on L3, none on L5
-    assert "+ 0.000 =" in lines[-1]                                    # the finest rung's change counts
+    assert "+ 0.000 =" in next(x for x in lines if "halving both" in x)   # the finest rung's change counts
+
+
+def test_the_fixed_step_time_ladder_gives_the_order_and_each_controlled_runs_time_error():
+    ref = st.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2)
+    assert st.fixed_steps(ref.scheme) == "bdf2+fp" and st.fixed_steps("bdf2@0.05") == "bdf2"
+    assert [r.name for r in st.time_ladder(ref)] == ["L3_1_bdf2+fp_r2", "L3_0.5_bdf2+fp_r2", "L3_0.25_bdf2+fp_r2"]
+    t = np.linspace(0.0, 855.0, 400)
+    exact = 100 + 50 * np.sin(t / 60.0)
+    g = np.cos(t / 25.0)
+    probes = {(3, ref.name): {"time": t, "ldf_pct": exact + 0.05 * g}}     # a first-order space error 0.05·h·g
+    lines, e = st.time_ladder_lines(probes, 3, ref)
+    assert math.isnan(e) and "needs L3_1_bdf2+fp, L3_0.5_bdf2+fp, L3_0.25_bdf2+fp" in lines[0]
+    for dt in (1.0, 0.5, 0.25):                               # a second-order error 0.4·Δt²·g
+        probes[3, st.Run(3, "L3", dt, "bdf2+fp").name] = {"time": t, "ldf_pct": exact + 0.4 * dt ** 2 * g}
+    probes[3, "L3_1_bdf2@0.05+fp"] = {"time": t, "ldf_pct": exact + 0.04}
+    probes[3, "L3_1_bdf2@0.00625+fp"] = {"time": t, "ldf_pct": exact - 0.01}
+    lines, e = st.time_ladder_lines(probes, 3, ref)
+    keep = t >= st.T_STABILISATION
+    rms_g = np.sqrt(np.mean(g[keep] ** 2))
+    assert f"RMSE {0.4 * 0.75 * rms_g:.3f}" in lines[0] and f"RMSE {0.4 * 0.1875 * rms_g:.3f}" in lines[1]
+    assert "p = 2.00" in lines[2] and f"own time error {0.4 * 0.0625 * rms_g:.3f}" in lines[2]
+    assert e == pytest.approx(0.04, abs=1e-9)                 # the extrapolation removes the Δt² error
+    assert "0.00625 against the extrapolated solution: RMSE 0.010" in lines[4]
+    # with the space split, the reference's verdict takes that time error as the time part
+    for k in (2, 1):
+        probes[3, f"L{8 - k}_1_bdf2@0.05+fp"] = {"time": t, "ldf_pct": exact + 0.05 * 2.0 ** (k / 3) * g}
+    lines = st.split_convergence_lines(probes, {3: ref})
+    space = 0.05 * rms_g * 0.5
+    assert f"the change on halving its sizes {space:.3f}" in "".join(lines)
+    last = lines[-1]
+    assert "fixed-step ladder" in last and "+ 0.040 =" in last
+    # an order far from BDF2's 2 (here 1): outside the asymptotic range, no extrapolation
+    probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * (0.5 ** 2 - 0.75 / 2) * g}
+    lines, e = st.time_ladder_lines(probes, 3, ref)
+    assert math.isnan(e) and "p = 1.00, not the scheme's 2" in lines[-1]
+    # differences that do not shrink: no order, no estimate
+    probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * 0.5 ** 2 * g + 0.4 * 0.75 * g}
+    lines, e = st.time_ladder_lines(probes, 3, ref)
+    assert math.isnan(e) and "no observed order" in lines[-1]
 
 
 def test_the_finer_rung_gives_the_space_change_measured_partial_then_complete(tmp_path):
@@ -372,11 +412,13 @@ def test_the_finer_rung_gives_the_space_change_measured_partial_then_complete(tm
     lines = st.split_convergence_lines(probes, {2: ref})
     full = 0.3 * np.sqrt(np.mean(shape[t >= st.T_STABILISATION] ** 2)) * 0.75
     assert not any("partial" in x for x in lines)
-    assert f"at most {full:.3f} + 0.010 = {full + 0.01:.3f}" in lines[-1] and "; meets the" in lines[-1]
+    verdict = next(x for x in lines if "halving both" in x)
+    assert f"at most {full:.3f} + 0.010 = {full + 0.01:.3f}" in verdict and "; meets the" in verdict
     probes[2, "L3_1_bdf2@0.00078125"] = {"time": t, "ldf_pct": exact + 0.014}     # halved again: 0.004 more
     lines = st.split_convergence_lines(probes, {2: ref})
-    assert "(the halved steps halved again): RMSE 0.004" in lines[-2]
-    assert f"time-corrected reference by at most {full:.3f} + 0.004 = {full + 0.004:.3f}" in lines[-1]
+    verdict = next(x for x in lines if "time-corrected reference by" in x)
+    assert "(the halved steps halved again): RMSE 0.004" in lines[lines.index(verdict) - 1]
+    assert f"time-corrected reference by at most {full:.3f} + 0.004 = {full + 0.004:.3f}" in verdict
 
 
 def test_without_reference_leaves_the_references_out(capsys):
@@ -485,7 +527,8 @@ def test_a_resumed_run_gets_only_the_solver_and_checkpoint_overrides(tmp_path):
 def test_the_default_ladder_holds_its_families_the_checks_and_the_reference_once():
     three = st.ladder(sets=[3])                  # Set3's reference and its checks in its scheme
     assert three[-1] == st.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2)
-    assert {st.Run(3, "L5", 1.0, "bdf2@0.4+fp", 2), st.Run(3, "L3", 1.0, "bdf2@0.00625+fp", 2)} <= set(three)
+    assert {st.Run(3, "L5", 1.0, "bdf2@0.4+fp", 2), st.Run(3, "L3", 1.0, "bdf2@0.00625+fp", 2),
+            st.Run(3, "L3", 0.25, "bdf2+fp", 2)} <= set(three)          # the fixed-step time ladder
     assert st.Run(3, "L8", 1.0, "bdf2@0.05", 2) not in three
     runs = st.ladder(sets=[1, 2])
     assert len(set(runs)) == len(runs)
