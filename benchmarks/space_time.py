@@ -106,7 +106,9 @@ NAMED_RUNGS = (SHIPPED, *PUBLISHED)
 DTS = (4.0, 2.0, 1.0, 0.5, 0.25)
 SCHEMES = ("backward_euler", "bdf2")
 # an adaptive scheme "bdf2@TOL": BDF2 whose steps are controlled by the ldf_pct probe's error estimate at
-# tolerance TOL [%-points] (the controller of issue 17), started at the run's Δt, up to ADAPTIVE_DT_MAX
+# tolerance TOL [%-points] (the controller of issue 17), started (and restarted where a load starts) at the
+# run's Δt, up to ADAPTIVE_DT_MAX × Δt: every step length the controller uses scales with Δt, so that a run at
+# Δt/2 and TOL/8 has every step halved (10 s for every run at Δt = 1 s, as before)
 ADAPTIVE = "@"
 ADAPTIVE_DT_MAX = 10.0
 ADAPTIVE_STEPS = (257, 0.05)   # accepted steps at tolerance 0.05 over the full protocol (the refined mesh's
@@ -119,8 +121,8 @@ SPACE_STEPS = (4, 3, 2, 1)      # the coarser rungs (levels below the reference)
 HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every Δt doubled = TOL × 8
 # The time ladder: fixed-step BDF2 on TIME_LADDER_RUNG in the reference's scheme and geometry at these Δt
 # [s], every step halved exactly (``time_ladder``). Probe control at tolerance / 8 halves the steps only
-# where nothing else sets them: the cap ADAPTIVE_DT_MAX, the restarts at Δt where a load starts and the
-# growth limit after them do not scale with the tolerance (on Set3's L3, 0.05 → 0.00625 → 0.00078125
+# where nothing else sets them: the cap ADAPTIVE_DT_MAX × Δt, the restarts at Δt where a load starts and
+# the growth limit after them do not scale with the tolerance (they do with Δt) (on Set3's L3, 0.05 → 0.00625 → 0.00078125
 # changed ldf_pct by 0.125 and then 0.136 RMS over t < 350 s; findings, 2026-12-24 fifteenth try).
 TIME_LADDER_RUNG, TIME_LADDER_DTS = "L3", (1.0, 0.5, 0.25)
 SCHEME_ORDER = {"backward_euler": 1, "bdf2": 2}
@@ -270,12 +272,14 @@ def scheme_overrides(scheme: str) -> list[str]:
     sets = [f'time.scheme="{base}"', f"solver.geometry_iterations={iterations}"]
     if tol is not None:
         sets += ["time.adaptive=true", 'time.predictor="linear"', 'time.error_probe="ldf_pct"',
-                 f"time.probe_tolerance={tol:g}", f"time.dt_max={ADAPTIVE_DT_MAX:g}"]
+                 f"time.probe_tolerance={tol:g}"]
     return sets
 
 
 def run_overrides(run: Run, checkpoint_steps: int) -> list[str]:
+    adaptive = scheme_parts(run.scheme)[1] is not None
     return [*rung_overrides(run.rung), f"time.dt={run.dt:g}", *scheme_overrides(run.scheme),
+            *([f"time.dt_max={ADAPTIVE_DT_MAX * run.dt:g}"] if adaptive else []),
             "output.every=0", "output.plot=false", f"checkpoint.every_steps={checkpoint_steps}",
             "checkpoint.keep=1", LDF_PROBE]
 

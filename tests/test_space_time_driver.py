@@ -35,8 +35,10 @@ def test_probe_controlled_schemes_their_overrides_steps_and_half_resolution():
             st.scheme_parts(bad)
     o = st.run_overrides(st.Run(1, "L8", 1.0, "bdf2@0.05"), 10)
     assert 'time.scheme="bdf2"' in o and "time.adaptive=true" in o and "time.probe_tolerance=0.05" in o
-    assert 'time.error_probe="ldf_pct"' in o and "time.dt=1" in o
-    assert not any("adaptive" in x for x in st.run_overrides(st.Run(1, "L0", 1.0, "bdf2"), 10))
+    assert 'time.error_probe="ldf_pct"' in o and "time.dt=1" in o and "time.dt_max=10" in o
+    # the cap scales with Δt: at Δt/2 (and TOL/8) every step length of the controller is halved
+    assert "time.dt_max=5" in st.run_overrides(st.Run(1, "L3", 0.5, "bdf2@0.00625"), 10)
+    assert not any("adaptive" in x or "dt_max" in x for x in st.run_overrides(st.Run(1, "L0", 1.0, "bdf2"), 10))
     assert st.steps_of(1.0, 855.0, 0.0, "bdf2@0.05") == 257
     assert st.steps_of(1.0, 855.0, 0.0, "bdf2@0.4") == math.ceil(257 / 2 - 1e-9)      # 8^(1/3) = 2
     assert st.steps_of(1.0, 855.0, 427.5, "bdf2@0.05") == 129
