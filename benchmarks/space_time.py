@@ -33,7 +33,10 @@ convergence check is the run with half its resolution in space and time: 3 level
 element sizes) and 2× every Δt — for a controlled run the tolerance × 8, BDF2's local error growing as
 Δt³. With the runs 1 and 2 levels coarser at tolerances × 2 and × 4 (``coarser``: space and time
 refined together), the report gives the observed order of the differences and the Richardson
-projection of the reference's own error. On big meshes pass the Newton tolerance of a big mesh (docs/solvers.md), e.g. the reference:
+projection of the reference's own error. Its time error is measured apart on a cheap rung: the
+rung at the reference's tolerance and at / 8 and / 64, and the fixed-step time ladder
+(``time_ladder``: every step halved exactly, which probe control does not do where its cap and
+restarts set the steps). On big meshes pass the Newton tolerance of a big mesh (docs/solvers.md), e.g. the reference:
 ``run --only-reference --sets 1 --ranks 2 --set solver.rtol=1e-7 --set solver.stol=1e-7``.
 Every run also records the LDF integral itself (probe ``ldf``, added by ``--set``).
 
@@ -124,7 +127,11 @@ HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every �
 # where nothing else sets them: the cap ADAPTIVE_DT_MAX × Δt, the restarts at Δt where a load starts and
 # the growth limit after them do not scale with the tolerance (they do with Δt) (on Set3's L3, 0.05 → 0.00625 → 0.00078125
 # changed ldf_pct by 0.125 and then 0.136 RMS over t < 350 s; findings, 2026-12-24 fifteenth try).
+# Its runs solve Newton to rtol = stol = 1e-9 (TIME_LADDER_SOLVER, after every --set): at 1e-7 the error
+# of stopping each step's solve adds up over the steps, 0.025, 0.046 and 0.13 %-points RMS at Δt = 1, 0.5
+# and 0.25 s on Set3's L3, and the Δt = 0.5 → 0.25 s change does not shrink after 560 s (findings, fifteenth try).
 TIME_LADDER_RUNG, TIME_LADDER_DTS = "L3", (1.0, 0.5, 0.25)
+TIME_LADDER_SOLVER = ("solver.rtol=1e-9", "solver.stol=1e-9")
 SCHEME_ORDER = {"backward_euler": 1, "bdf2": 2}
 ORDER_SLACK = 0.5       # an observed order within this of the scheme's: the asymptotic range, extrapolated
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
@@ -241,6 +248,13 @@ def time_ladder(ref: Run) -> list[Run]:
     """The fixed-step runs of ``ref``'s time ladder, coarsest first: TIME_LADDER_RUNG at each of
     TIME_LADDER_DTS in ``ref``'s scheme and geometry without probe control, on ``ref``'s ranks."""
     return [Run(ref.set, TIME_LADDER_RUNG, d, fixed_steps(ref.scheme), ref.ranks) for d in TIME_LADDER_DTS]
+
+
+def extra_overrides(run: Run, extra: Sequence[str]) -> list[str]:
+    """The user's ``--set`` overrides of ``run``, then what its family fixes (TIME_LADDER_SOLVER for a
+    time-ladder run: it wins over a --set Newton tolerance)."""
+    ladder = run.rung == TIME_LADDER_RUNG and run.dt in TIME_LADDER_DTS and scheme_parts(run.scheme)[1] is None
+    return [*extra, *(TIME_LADDER_SOLVER if ladder else ())]
 
 
 def scheme_parts(scheme: str) -> tuple[str, float | None]:
@@ -806,7 +820,7 @@ def execute(run: Run, args, deadline: float, stopper: Stopper) -> int:
     resume = state_of(run, Path(args.work), Path(args.results)) == "resume"
     d.parent.mkdir(parents=True, exist_ok=True)
     scenario = ROOT / "scenarios" / BASE_SCENARIO.format(n=run.set)
-    cmd = command(run, scenario, d, resume, args.checkpoint_steps, args.set or [])
+    cmd = command(run, scenario, d, resume, args.checkpoint_steps, extra_overrides(run, args.set or []))
     t0 = _time.monotonic()
     rc = watched(cmd, d.parent / f"{run.name}.driver.log", deadline, stopper, args.grace_s)
     if d.exists():
@@ -980,19 +994,28 @@ def step_change(probes: Mapping, set_: int, ref: Run, rung: str, times=None) -> 
 
 
 def time_corrected(probes: Mapping, set_: int, ref: Run) -> tuple[str, dict] | None:
-    """The reference corrected by the change that halving the steps (tolerance / 8) makes on the
-    finest generated rung run at both tolerances: ref + (that rung at TOL/8 − at TOL), on the
-    reference's times; (how it was made, its probes), or None without such a rung. It holds as far
+    """The reference corrected by its time error estimated on a cheaper rung, on the reference's times:
+    with the fixed-step time ladder in the asymptotic range (``ladder_extrapolation``), ref + (the
+    extrapolated solution − TIME_LADDER_RUNG at the reference's scheme); else the change that halving
+    the steps (tolerance / 8) makes on the finest generated rung run at both tolerances: ref + (that
+    rung at TOL/8 − at TOL); (how it was made, its probes), or None without either. It holds as far
     as the time error does not depend on the mesh (``split_convergence_lines`` measures that)."""
     tol = scheme_parts(ref.scheme)[1]
     if tol is None or (set_, ref.name) not in probes:
         return None
+    r = probes[set_, ref.name]
+    t = np.asarray(r["time"])
+    same = Run(set_, TIME_LADDER_RUNG, ref.dt, ref.scheme).name
+    extrapolated = ladder_extrapolation(probes, set_, ref)[1] if (set_, same) in probes else None
+    if extrapolated is not None:          # the fixed-step ladder's: every step halved, not only some
+        c = probes[set_, same]
+        change = np.interp(t, extrapolated["time"], extrapolated["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])
+        return (f"{ref.name} + (the extrapolated fixed-step {TIME_LADDER_RUNG} − {TIME_LADDER_RUNG} at {tol:g})",
+                {"time": t, "ldf_pct": np.asarray(r["ldf_pct"]) + change})
     both = halved_step_rungs(probes, set_, ref)
     if not both:
         return None
     g = both[-1]
-    r = probes[set_, ref.name]
-    t = np.asarray(r["time"])
     corrected = np.asarray(r["ldf_pct"]) + step_change(probes, set_, ref, g, t)["ldf_pct"]
     return f"{ref.name} + ({g} at {tol / HALF_TOLERANCE:g} − {g} at {tol:g})", {"time": t, "ldf_pct": corrected}
 
@@ -1128,9 +1151,12 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
            "ldf_pct as each run reports it, i.e. relative to its first output at or after 5 s (8 s for "
            "Δt = 4 s, 6 s for Δt = 2 s). 'RMSE at 5 s': the same with every run's LDF integral "
            "renormalised by its value at 5 s linearly interpolated in time (the shift of the normalisation "
-           "removed). 'Time-corrected reference': the reference plus the change that halving the steps makes "
-           "on the finest rung run at both tolerances (see 'Reference convergence' for how much that change "
-           "depends on the mesh). 'geometry': how the run updated the mesh in a step (motion = \"updated\"): "
+           "removed). 'Time-corrected reference': the reference plus its time error estimated on a cheaper "
+           f"rung: where the fixed-step time ladder ({TIME_LADDER_RUNG} at Δt = "
+           f"{', '.join(f'{d:g}' for d in TIME_LADDER_DTS)} s) is in the asymptotic range, the extrapolated "
+           f"solution minus {TIME_LADDER_RUNG} at the reference's tolerance; else the change that halving the "
+           "steps (tolerance / 8) makes on the finest rung run at both tolerances (see 'Reference "
+           "convergence' for how much that change depends on the mesh). 'geometry': how the run updated the mesh in a step (motion = \"updated\"): "
            "'lagged', at the step's start (the published scheme), or 'fixed point (N)', solved with the step "
            f"by at most N re-solves (scheme suffix {FIXED_POINT}; from the run's recorded [solver] table). "
            "Reference: " + ", ".join(f"Set{s}: {r.name}" + (f" (geometry {geo[s]})" if s in geo else "")
@@ -1276,47 +1302,63 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
     return lines
 
 
-def time_ladder_lines(probes: Mapping, set_: int, ref: Run) -> tuple[list[str], float]:
+def ladder_extrapolation(probes: Mapping, set_: int, ref: Run) -> tuple[list[str], dict | None]:
     """The fixed-step time ladder of ``ref`` (``time_ladder``): each Δt against the next (halved), the
     observed order p of those differences (d_k = C·Δt_k^p: d_1/d_2 = 2^p), the Richardson estimate of the
     finest run's own error d_2/(2^p − 1) and, where p is within ORDER_SLACK of the scheme's order (the
-    asymptotic range; otherwise no extrapolation), each probe-controlled run of the rung in ``ref``'s scheme
-    (at its tolerance, /8 and /64) against the extrapolated solution u_4 + (u_4 − u_2)/(2^p − 1) (its time
-    error, estimated; taken as the reference's, as far as the time error does not depend on the mesh);
-    (the lines, that estimate for the reference's tolerance, or NaN)."""
-    tol = scheme_parts(ref.scheme)[1]
+    asymptotic range; otherwise none), the extrapolated solution u_4 + (u_4 − u_2)/(2^p − 1); all on the
+    reference's output times (the tables' metric; the finest run's without the reference's probes);
+    (the lines, that solution or None)."""
     runs = [Run(set_, r.rung, r.dt, r.scheme) for r in time_ladder(ref)]        # 1-rank names
     have = [(r, probes[set_, r.name]) for r in runs if (set_, r.name) in probes]
+    times = probes[set_, ref.name]["time"] if (set_, ref.name) in probes else have[-1][1]["time"] if have else ()
+    have = [(r, resampled(pr, times)) for r, pr in have]
     if len(have) < 2:
         return [f"- Set{set_}, time (fixed steps): needs " + ", ".join(r.name for r in runs
-                                                                       if (set_, r.name) not in probes)], math.nan
+                                                                       if (set_, r.name) not in probes)], None
     lines, diffs = [], []
     for (a, pa), (b, pb) in zip(have, have[1:]):
         d, m, _ = errors_against(pb, pa)
         diffs.append((a.dt / b.dt, d))
         lines.append(f"- Set{set_}, time (fixed steps): {a.rung} at Δt = {a.dt:g} s against Δt = {b.dt:g} s "
-                     f"({fixed_steps(ref.scheme)}): RMSE {d:.3f}, max {m:.3f} (measured)")
+                     f"({fixed_steps(ref.scheme)}, {', '.join(TIME_LADDER_SOLVER)}): RMSE {d:.3f}, max {m:.3f} (measured)")
     if len(diffs) < 2 or not all(math.isclose(r, 2.0) for r, _ in diffs):
-        return lines, math.nan
+        return lines, None
     (_, d1), (_, d2) = diffs[-2:]
     p = math.log2(d1 / d2) if d1 > 0 and d2 > 0 else math.nan
     if not (np.isfinite(p) and p > 0):
         lines.append(f"  - no observed order (the differences do not shrink: {d1:.3f}, {d2:.3f})")
-        return lines, math.nan
+        return lines, None
     order = SCHEME_ORDER[scheme_parts(ref.scheme)[0]]
     if abs(p - order) > ORDER_SLACK:
         lines.append(f"  - observed order p = {p:.2f}, not the scheme's {order} (± {ORDER_SLACK:g}): not in the "
                      "asymptotic range, so no extrapolation")
-        return lines, math.nan
-    e = d2 / (2.0 ** p - 1.0)
+        return lines, None
     lines.append(f"  - observed order p = {p:.2f}; projection (Richardson, assumes the asymptotic range): the "
-                 f"Δt = {have[-1][0].dt:g} s run's own time error {e:.3f} %-points RMS")
+                 f"Δt = {have[-1][0].dt:g} s run's own time error {d2 / (2.0 ** p - 1.0):.3f} %-points RMS")
     (_, coarse), (_, fine) = have[-2], have[-1]
-    t = np.asarray(fine["time"])
     u_fine = np.asarray(fine["ldf_pct"])
-    extrapolated = {"time": t, "ldf_pct": u_fine + (u_fine - np.interp(t, coarse["time"], coarse["ldf_pct"]))
-                    / (2.0 ** p - 1.0)}
+    return lines, {"time": fine["time"], "ldf_pct": u_fine + (u_fine - coarse["ldf_pct"]) / (2.0 ** p - 1.0)}
+
+
+def resampled(p: Mapping[str, np.ndarray], times) -> dict[str, np.ndarray]:
+    """ldf_pct of ``p`` linearly interpolated onto ``times`` [s] (those within its span)."""
+    rt = np.asarray(p["time"])
+    t = np.asarray(times, dtype=float)
+    t = t[(t >= rt[0] - 1e-9) & (t <= rt[-1] + 1e-9)]
+    return {"time": t, "ldf_pct": np.interp(t, rt, np.asarray(p["ldf_pct"]))}
+
+
+def time_ladder_lines(probes: Mapping, set_: int, ref: Run) -> tuple[list[str], float]:
+    """``ladder_extrapolation``'s lines and, against its extrapolated solution, each probe-controlled run
+    of the rung in ``ref``'s scheme (at its tolerance, /8 and /64: its time error, estimated; taken as the
+    reference's, as far as the time error does not depend on the mesh); (the lines, that estimate for
+    the reference's tolerance, or NaN)."""
+    lines, extrapolated = ladder_extrapolation(probes, set_, ref)
     own = math.nan
+    if extrapolated is None:
+        return lines, own
+    tol = scheme_parts(ref.scheme)[1]
     for k in range(3):
         run = Run(set_, TIME_LADDER_RUNG, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** k))
         if (set_, run.name) not in probes:

@@ -344,6 +344,11 @@ def test_the_fixed_step_time_ladder_gives_the_order_and_each_controlled_runs_tim
     ref = st.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2)
     assert st.fixed_steps(ref.scheme) == "bdf2+fp" and st.fixed_steps("bdf2@0.05") == "bdf2"
     assert [r.name for r in st.time_ladder(ref)] == ["L3_1_bdf2+fp_r2", "L3_0.5_bdf2+fp_r2", "L3_0.25_bdf2+fp_r2"]
+    # its runs solve Newton tighter than a --set asks (the last override wins), other runs keep the --set
+    extra = ["solver.rtol=1e-7", "time.end=6"]
+    assert st.extra_overrides(st.time_ladder(ref)[2], extra) == [*extra, "solver.rtol=1e-9", "solver.stol=1e-9"]
+    assert st.extra_overrides(st.Run(3, "L3", 1.0, "bdf2@0.05+fp", 2), extra) == extra
+    assert st.extra_overrides(st.Run(3, "L4", 1.0, "bdf2+fp", 2), extra) == extra
     t = np.linspace(0.0, 855.0, 400)
     exact = 100 + 50 * np.sin(t / 60.0)
     g = np.cos(t / 25.0)
@@ -369,10 +374,15 @@ def test_the_fixed_step_time_ladder_gives_the_order_and_each_controlled_runs_tim
     assert f"the change on halving its sizes {space:.3f}" in "".join(lines)
     last = lines[-1]
     assert "fixed-step ladder" in last and "+ 0.040 =" in last
+    # the time-corrected reference takes the ladder's estimate: ref + (extrapolated − L3 at 0.05)
+    how, corrected = st.time_corrected(probes, 3, ref)
+    assert "extrapolated fixed-step L3" in how
+    assert np.allclose(corrected["ldf_pct"], exact + 0.05 * g - 0.04)
     # an order far from BDF2's 2 (here 1): outside the asymptotic range, no extrapolation
     probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * (0.5 ** 2 - 0.75 / 2) * g}
     lines, e = st.time_ladder_lines(probes, 3, ref)
     assert math.isnan(e) and "p = 1.00, not the scheme's 2" in lines[-1]
+    assert "L3 at 0.00625 − L3 at 0.05" in st.time_corrected(probes, 3, ref)[0]    # the tolerance halving
     # differences that do not shrink: no order, no estimate
     probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * 0.5 ** 2 * g + 0.4 * 0.75 * g}
     lines, e = st.time_ladder_lines(probes, 3, ref)
