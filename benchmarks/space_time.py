@@ -125,8 +125,8 @@ HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every �
 # The time ladder: fixed-step BDF2 on TIME_LADDER_RUNG in the reference's scheme and geometry at these Δt
 # [s], every step halved exactly (``time_ladder``). Probe control at tolerance / 8 halves the steps only
 # where nothing else sets them: the cap ADAPTIVE_DT_MAX × Δt, the restarts at Δt where a load starts and
-# the growth limit after them do not scale with the tolerance (they do with Δt) (on Set3's L3, 0.05 → 0.00625 → 0.00078125
-# changed ldf_pct by 0.125 and then 0.136 RMS over t < 350 s; findings, 2026-12-24 fifteenth try).
+# the growth limit after them scale with Δt, not with the tolerance. On Set3's L3, 0.05 → 0.00625 →
+# 0.00078125 changed ldf_pct by 0.125 and then 0.136 RMS over t < 350 s (findings, fifteenth try).
 # Its runs solve Newton to rtol = stol = 1e-9 (TIME_LADDER_SOLVER, after every --set): at 1e-7 the error
 # of stopping each step's solve adds up over the steps, 0.025, 0.046 and 0.13 %-points RMS at Δt = 1, 0.5
 # and 0.25 s on Set3's L3, and the Δt = 0.5 → 0.25 s change does not shrink after 560 s (findings, fifteenth try).
@@ -253,8 +253,7 @@ def time_ladder(ref: Run) -> list[Run]:
 def extra_overrides(run: Run, extra: Sequence[str]) -> list[str]:
     """The user's ``--set`` overrides of ``run``, then what its family fixes (TIME_LADDER_SOLVER for a
     time-ladder run: it wins over a --set Newton tolerance)."""
-    ladder = run.rung == TIME_LADDER_RUNG and run.dt in TIME_LADDER_DTS and scheme_parts(run.scheme)[1] is None
-    return [*extra, *(TIME_LADDER_SOLVER if ladder else ())]
+    return [*extra, *(TIME_LADDER_SOLVER if run in time_ladder(run) else ())]
 
 
 def scheme_parts(scheme: str) -> tuple[str, float | None]:
@@ -415,7 +414,8 @@ def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequenc
     """The default plan: the families of ``LADDER`` for each set, the reference's checks — the runs
     1–3 levels coarser in space and time (``coarser``; 3 levels: its half resolution) and the
     time check (``TIME_CHECK_RUNGS`` at its tolerance and at 1/HALF_TOLERANCE of it), in the
-    reference's scheme, and its fixed-step time ladder (``time_ladder``) — and the reference itself, each once, in a stable order. The reference:
+    reference's scheme, and its fixed-step time ladder (``time_ladder``) — and the reference
+    itself, each once, in a stable order. The reference:
     ``ref`` for every set (its set replaced), by default each set's own (``reference_of(s,
     ranks=REF_RANKS)``: Set3's with the geometry fixed point)."""
     runs: list[Run] = []
@@ -1156,7 +1156,8 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
            f"{', '.join(f'{d:g}' for d in TIME_LADDER_DTS)} s) is in the asymptotic range, the extrapolated "
            f"solution minus {TIME_LADDER_RUNG} at the reference's tolerance; else the change that halving the "
            "steps (tolerance / 8) makes on the finest rung run at both tolerances (see 'Reference "
-           "convergence' for how much that change depends on the mesh). 'geometry': how the run updated the mesh in a step (motion = \"updated\"): "
+           "convergence' for how much that change depends on the mesh). "
+           "'geometry': how the run updated the mesh in a step (motion = \"updated\"): "
            "'lagged', at the step's start (the published scheme), or 'fixed point (N)', solved with the step "
            f"by at most N re-solves (scheme suffix {FIXED_POINT}; from the run's recorded [solver] table). "
            "Reference: " + ", ".join(f"Set{s}: {r.name}" + (f" (geometry {geo[s]})" if s in geo else "")
@@ -1311,11 +1312,11 @@ def ladder_extrapolation(probes: Mapping, set_: int, ref: Run) -> tuple[list[str
     (the lines, that solution or None)."""
     runs = [Run(set_, r.rung, r.dt, r.scheme) for r in time_ladder(ref)]        # 1-rank names
     have = [(r, probes[set_, r.name]) for r in runs if (set_, r.name) in probes]
-    times = probes[set_, ref.name]["time"] if (set_, ref.name) in probes else have[-1][1]["time"] if have else ()
-    have = [(r, resampled(pr, times)) for r, pr in have]
     if len(have) < 2:
         return [f"- Set{set_}, time (fixed steps): needs " + ", ".join(r.name for r in runs
                                                                        if (set_, r.name) not in probes)], None
+    times = (probes[set_, ref.name] if (set_, ref.name) in probes else have[-1][1])["time"]
+    have = [(r, resampled(pr, times)) for r, pr in have]
     lines, diffs = [], []
     for (a, pa), (b, pb) in zip(have, have[1:]):
         d, m, _ = errors_against(pb, pa)
