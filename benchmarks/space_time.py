@@ -133,7 +133,8 @@ HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every �
 TIME_LADDER_RUNG, TIME_LADDER_DTS = "L3", (1.0, 0.5, 0.25)
 TIME_LADDER_SOLVER = ("solver.rtol=1e-9", "solver.stol=1e-9")
 SCHEME_ORDER = {"backward_euler": 1, "bdf2": 2}
-ORDER_SLACK = 0.5       # an observed order within this of the scheme's: the asymptotic range, extrapolated
+ORDER_SLACK = 0.5       # an observed order within this of the scheme's: the asymptotic range, extrapolated;
+# below it, none; above it, with the scheme's order (Set1: p = 3.2, the Δt = 1 s run's error mostly not Δt²)
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
 # (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
 REF_LEVEL, REF_DT, REF_SCHEME = 8, 1.0, "bdf2@0.05"
@@ -1307,19 +1308,20 @@ def ladder_extrapolation(probes: Mapping, set_: int, ref: Run) -> tuple[list[str
     """The fixed-step time ladder of ``ref`` (``time_ladder``): each Δt against the next (halved), the
     observed order p of those differences (d_k = C·Δt_k^p: d_1/d_2 = 2^p), the Richardson estimate of the
     finest run's own error d_2/(2^p − 1) and, where p is within ORDER_SLACK of the scheme's order (the
-    asymptotic range; otherwise none), the extrapolated solution u_4 + (u_4 − u_2)/(2^p − 1); all on the
-    reference's output times (the tables' metric; the finest run's without the reference's probes);
-    (the lines, that solution or None)."""
+    asymptotic range; below it none; above it with p = the scheme's order, conservative), the
+    extrapolated solution u_4 + (u_4 − u_2)/(2^p − 1). The differences are taken at the coarser run's
+    step times, which the finer run has too: on other times the linear interpolation of each run adds
+    an O(Δt²) error of its own (on Set3 0.213 and 0.056 RMS on L8's times against 0.173 and 0.045). The
+    extrapolated solution is on the reference's output times (the finest run's without the reference's
+    probes), as the tables are; (the lines, that solution or None)."""
     runs = [Run(set_, r.rung, r.dt, r.scheme) for r in time_ladder(ref)]        # 1-rank names
     have = [(r, probes[set_, r.name]) for r in runs if (set_, r.name) in probes]
     if len(have) < 2:
         return [f"- Set{set_}, time (fixed steps): needs " + ", ".join(r.name for r in runs
                                                                        if (set_, r.name) not in probes)], None
-    times = (probes[set_, ref.name] if (set_, ref.name) in probes else have[-1][1])["time"]
-    have = [(r, resampled(pr, times)) for r, pr in have]
     lines, diffs = [], []
     for (a, pa), (b, pb) in zip(have, have[1:]):
-        d, m, _ = errors_against(pb, pa)
+        d, m, _ = errors_against(pa, pb)      # at the coarser run's step times, which the finer one has
         diffs.append((a.dt / b.dt, d))
         lines.append(f"- Set{set_}, time (fixed steps): {a.rung} at Δt = {a.dt:g} s against Δt = {b.dt:g} s "
                      f"({fixed_steps(ref.scheme)}, {', '.join(TIME_LADDER_SOLVER)}): RMSE {d:.3f}, max {m:.3f} (measured)")
@@ -1331,15 +1333,21 @@ def ladder_extrapolation(probes: Mapping, set_: int, ref: Run) -> tuple[list[str
         lines.append(f"  - no observed order (the differences do not shrink: {d1:.3f}, {d2:.3f})")
         return lines, None
     order = SCHEME_ORDER[scheme_parts(ref.scheme)[0]]
-    if abs(p - order) > ORDER_SLACK:
-        lines.append(f"  - observed order p = {p:.2f}, not the scheme's {order} (± {ORDER_SLACK:g}): not in the "
+    if p < order - ORDER_SLACK:
+        lines.append(f"  - observed order p = {p:.2f}, below the scheme's {order} (− {ORDER_SLACK:g}): not in the "
                      "asymptotic range, so no extrapolation")
         return lines, None
-    lines.append(f"  - observed order p = {p:.2f}; projection (Richardson, assumes the asymptotic range): the "
-                 f"Δt = {have[-1][0].dt:g} s run's own time error {d2 / (2.0 ** p - 1.0):.3f} %-points RMS")
-    (_, coarse), (_, fine) = have[-2], have[-1]
+    # far above the scheme's order (pre-asymptotic, or a coarsest run spoilt by something else): the
+    # scheme's order, which overstates the finest run's error (conservative, as GCI's min(p, formal))
+    used = p if p <= order + ORDER_SLACK else order
+    how = "" if used == p else (f", above the scheme's {order} (+ {ORDER_SLACK:g}): extrapolated with {order}, which "
+                                "overstates the finest run's error (conservative)")
+    lines.append(f"  - observed order p = {p:.2f}{how}; projection (Richardson, assumes the asymptotic range): the "
+                 f"Δt = {have[-1][0].dt:g} s run's own time error {d2 / (2.0 ** used - 1.0):.3f} %-points RMS")
+    times = (probes[set_, ref.name] if (set_, ref.name) in probes else have[-1][1])["time"]
+    (_, coarse), (_, fine) = [(r, resampled(pr, times)) for r, pr in have[-2:]]
     u_fine = np.asarray(fine["ldf_pct"])
-    return lines, {"time": fine["time"], "ldf_pct": u_fine + (u_fine - coarse["ldf_pct"]) / (2.0 ** p - 1.0)}
+    return lines, {"time": fine["time"], "ldf_pct": u_fine + (u_fine - coarse["ldf_pct"]) / (2.0 ** used - 1.0)}
 
 
 def resampled(p: Mapping[str, np.ndarray], times) -> dict[str, np.ndarray]:

@@ -378,15 +378,47 @@ def test_the_fixed_step_time_ladder_gives_the_order_and_each_controlled_runs_tim
     how, corrected = st.time_corrected(probes, 3, ref)
     assert "extrapolated fixed-step L3" in how
     assert np.allclose(corrected["ldf_pct"], exact + 0.05 * g - 0.04)
-    # an order far from BDF2's 2 (here 1): outside the asymptotic range, no extrapolation
+    # an order far above BDF2's 2 (here 3): extrapolated with 2, which overstates the finest run's error
+    probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * (0.5 ** 2 - 0.75 / 8) * g}
+    lines, e = st.time_ladder_lines(probes, 3, ref)
+    assert "p = 3.00, above the scheme's 2" in lines[2] and "extrapolated with 2" in lines[2]
+    d2 = 0.4 * 0.75 / 8 * rms_g
+    assert f"own time error {d2 / 3:.3f}" in lines[2]          # d_2/(2² − 1), not d_2/(2³ − 1)
+    fine = exact + 0.4 * (0.5 ** 2 - 0.75 / 8) * g
+    coarse = exact + 0.4 * 0.5 ** 2 * g
+    assert e == pytest.approx(np.sqrt(np.mean((0.04 - (fine + (fine - coarse) / 3 - exact))[keep] ** 2)), rel=1e-9)
+    # an order far below BDF2's 2 (here 1): outside the asymptotic range, no extrapolation
     probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * (0.5 ** 2 - 0.75 / 2) * g}
     lines, e = st.time_ladder_lines(probes, 3, ref)
-    assert math.isnan(e) and "p = 1.00, not the scheme's 2" in lines[-1]
+    assert math.isnan(e) and "p = 1.00, below the scheme's 2" in lines[-1]
     assert "L3 at 0.00625 − L3 at 0.05" in st.time_corrected(probes, 3, ref)[0]    # the tolerance halving
     # differences that do not shrink: no order, no estimate
     probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * 0.5 ** 2 * g + 0.4 * 0.75 * g}
     lines, e = st.time_ladder_lines(probes, 3, ref)
     assert math.isnan(e) and "no observed order" in lines[-1]
+
+
+def test_the_time_ladder_compares_each_pair_at_the_coarser_runs_step_times():
+    """Not on the reference's output times: interpolating a curved probe between 1 s samples errs by
+    about Δt²/8·|u''| (0.7 here), an O(Δt²) error of its own on top of BDF2's."""
+    ref = st.Run(1, "L8", 1.0, "bdf2@0.05", 2)
+    t_ref = np.linspace(0.0, 855.0, 331)                     # adaptive output times, off the ladder's grid
+    probes = {(1, ref.name): {"time": t_ref, "ldf_pct": 100.0 + 0.0 * t_ref}}
+
+    def u(t):
+        return 100.0 + 50.0 * np.sin(t / 3.0)
+
+    def g(t):
+        return np.cos(t / 25.0)
+
+    for dt in (1.0, 0.5, 0.25):                               # each run at its own steps, a 0.4·Δt²·g error
+        t = np.arange(0.0, 855.0 + 1e-9, dt)
+        probes[1, st.Run(1, "L3", dt, "bdf2").name] = {"time": t, "ldf_pct": u(t) + 0.4 * dt ** 2 * g(t)}
+    lines, extrapolated = st.ladder_extrapolation(probes, 1, ref)
+    t1 = np.arange(5.0, 855.0 + 1e-9, 1.0)
+    assert f"RMSE {0.4 * 0.75 * np.sqrt(np.mean(g(t1) ** 2)):.3f}," in lines[0]
+    assert "p = 2.00;" in lines[2]
+    assert np.array_equal(extrapolated["time"], t_ref)        # the extrapolation is on the reference's times
 
 
 def test_the_finer_rung_gives_the_space_change_measured_partial_then_complete(tmp_path):
