@@ -47,7 +47,7 @@ TIME = (
               "this many iterations (not used when error_tolerance > 0)", int, 1, 1000),
     Parameter("error_tolerance", "-", 0.0, "if > 0: also limit the adaptive Δt by this bound on "
               "the relative change of each field against its linear extrapolation (a local "
-              "truncation error estimate)", float, 0.0, 1.0),
+              "truncation error estimate); with error_probe, both are held", float, 0.0, 1.0),
     Parameter("predictor", "-", "previous", "initial guess of each step: the previous solution, "
               "or its linear extrapolation from the two previous steps", str,
               choices=("previous", "linear")),
@@ -56,7 +56,8 @@ TIME = (
               "step is backward Euler)", str, choices=("backward_euler", "bdf2")),
     Parameter("error_probe", "-", "", "if set (adaptive only): the probe whose local error sets Δt, "
               "estimated as the difference between its value at the solved step and its polynomial "
-              "extrapolation from the accepted steps (Milne's device), instead of error_tolerance", str),
+              "extrapolation from the accepted steps (Milne's device); with error_tolerance > 0 too, both are "
+              "held", str),
     Parameter("probe_tolerance", "the probe's unit", 0.0, "target local error of error_probe per "
               "step, in the unit probes.csv reports it in (% for a relative probe); a step with twice "
               "this error is redone (the error at the end may be several times larger: see "
@@ -496,7 +497,8 @@ def _time(raw: Mapping, blame: _Blame) -> Mapping[str, Any]:
 
 
 def _check_probe_control(time: Mapping[str, Any], blame: _Blame) -> None:
-    """error_probe needs adaptive steps and a positive probe_tolerance, and replaces error_tolerance."""
+    """error_probe needs adaptive steps and a positive probe_tolerance (with error_tolerance > 0 as
+    well, both estimates are held)."""
     if time["error_probe"] and not time["adaptive"]:
         raise ScenarioError(blame("time.error_probe"), "time.error_probe",
                             "probe error control adapts Δt: set time.adaptive = true (or remove error_probe)")
@@ -507,10 +509,6 @@ def _check_probe_control(time: Mapping[str, Any], blame: _Blame) -> None:
     if time["probe_tolerance"] > 0 and not time["error_probe"]:
         raise ScenarioError(blame("time.probe_tolerance"), "time.probe_tolerance",
                             "a probe_tolerance needs time.error_probe = the name of a probe")
-    if time["error_probe"] and time["error_tolerance"] > 0:
-        raise ScenarioError(blame("time.error_tolerance"), "time.error_tolerance",
-                            "set either error_tolerance (field estimate) or error_probe (probe estimate), "
-                            "not both")
 
 
 def _check_error_probe(time: Mapping[str, Any], probes, blame: _Blame) -> None:

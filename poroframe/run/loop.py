@@ -133,9 +133,10 @@ class TimeLoop:
             log.warning("%s; retrying with dt = %g s", e, self.stepper.propose()[1])
             self.reject(self._info(t, dt, step, None, None))
             return False
-        if not self.stepper.accept(solved.result.iterations, solved.error, solved.order):
-            log.info("t = %g s: error estimate %.3g > 2 x tolerance; redoing with dt = %g s",
-                     t, solved.error, self.stepper.propose()[1])
+        if not self.stepper.accept(solved.result.iterations, solved.error, solved.order, solved.field_error):
+            log.info("t = %g s: error estimate %.3g (fields %s) > 2 x tolerance; redoing with dt = %g s",
+                     t, solved.error, "-" if solved.field_error is None else f"{solved.field_error:.3g}",
+                     self.stepper.propose()[1])
             self.reject(self._info(t, dt, step, solved.result, solved.error))
             return False
         self.accept(self._info(t, dt, step, solved.result, solved.error))

@@ -35,7 +35,8 @@ tests/verification/test_time_order.py).
 A scheme's :meth:`advance` returns the solved step with an error estimate: the field
 estimate of the problem (``[time] error_tolerance``) or, with ``[time] error_probe``, the local
 error of that probe (:class:`poroframe.run.stepping.ProbeError`, given as a callable-backed
-estimator; the scheme supplies its order and local-error constant).
+estimator; the scheme supplies its order and local-error constant), and with both the field
+estimate next to it.
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ class Solved:
     result: Any
     error: float | None
     order: int = 1
+    field_error: float | None = None    # the field estimate next to the probe's (both held), or None
 
 
 class BackwardEuler:
@@ -69,9 +71,11 @@ class BackwardEuler:
     order = 1
 
     def __init__(self, problem: Problem, linear_predictor: bool, estimate_error: bool,
-                 probe: ProbeError | None = None, restarts: Sequence[float] = ()):
+                 probe: ProbeError | None = None, restarts: Sequence[float] = (),
+                 fields_with_probe: bool = False):
         self.problem = problem
         self.linear_predictor, self.estimate_error, self.probe = linear_predictor, estimate_error, probe
+        self.fields_with_probe = fields_with_probe and probe is not None   # both estimates held
         self.restarts = tuple(sorted(restarts))     # times [s] where a BDF2 step restarts as BE
 
     def advance(self, step: int, t: float, dt: float) -> Solved:
@@ -81,7 +85,8 @@ class BackwardEuler:
         self.problem.predict(dt, self.linear_predictor)
         result = self.problem.solve(step, t)
         if self.probe is not None:
-            return Solved(result, self.probe.estimate(t, order, constant), order)
+            fields = self.problem.error_estimate() if self.fields_with_probe else None
+            return Solved(result, self.probe.estimate(t, order, constant), order, fields)
         # the field estimate (linear extrapolation) is O(Δt²) whatever the scheme
         return Solved(result, self.problem.error_estimate() if self.estimate_error else None, 1)
 
@@ -147,7 +152,8 @@ def build(problem: Problem, model) -> BackwardEuler:
         probe = ProbeError(lambda t: compiled.value(problem.comm, t), spec.relative_to_time)
     return SCHEMES[time.get("scheme", "backward_euler")](problem, time["predictor"] == "linear",
                                                          time["adaptive"], probe,
-                                                         kinks(model.scenario.curves.values()))
+                                                         kinks(model.scenario.curves.values()),
+                                                         time["adaptive"] and time["error_tolerance"] > 0)
 
 
 SLOPE_CONTINUOUS = ("half_cosine",)     # interpolations whose slope is continuous at their points

@@ -11,7 +11,10 @@ ramp starts after a long hold).
 With ``error_probe`` (and ``probe_tolerance`` in the probe's unit) e is instead the local error
 of that probe per step (:class:`ProbeError`, Milne's device), O(Δt^(p+1)) for the scheme of
 order p that made the step: Δt_new = Δt·clamp(0.9·(tol/e)^(1/(p+1)), cutback, growth), and a
-step with e > 2·tol is redone with Δt·max(0.9·(tol/e)^(1/(p+1)), 0.2). The error at the end is not bounded by tol: local errors add
+step with e > 2·tol is redone with Δt·max(0.9·(tol/e)^(1/(p+1)), 0.2). With both ``error_probe``
+and ``error_tolerance`` both estimates are held: the smaller factor sets Δt, and either one over
+twice its tolerance redoes the step (the probe sees only itself: where it is quiet, fields it
+does not show may still move, and their error reaches it later). The error at the end is not bounded by tol: local errors add
 up where the probe's dynamics do not damp them (at most about the number of steps times tol);
 on Terzaghi's column, strongly damped, the probe's largest error against a time-converged
 reference was 5x tol with BDF2 and 12x with backward Euler (tests/run/test_stepping.py). A
@@ -121,21 +124,25 @@ class TimeStepper:
         self._pending = (self.t + dt if dt != gap else m, dt)
         return self._pending
 
-    def accept(self, newton_iterations: int, error: float | None = None, order: int = 1) -> bool:
+    def accept(self, newton_iterations: int, error: float | None = None, order: int = 1,
+               field_error: float | None = None) -> bool:
         """Record the proposed step's outcome; False if its error asks for a redo (then propose
-        again). ``order``: the estimate is O(Δt^(order+1)) (1 for the field estimate)."""
+        again). ``order``: the estimate is O(Δt^(order+1)) (1 for the field estimate).
+        ``field_error``: with probe control and ``error_tolerance`` > 0, the field estimate held to
+        it as well (the stricter of the two sets Δt)."""
         t_new, dt = self._pending
         if not self.c.adaptive:
             self.t, self.step = t_new, self.step + 1
             return True
-        tol = self.c.tolerance
-        control_by_error = error is not None and tol > 0
-        factor = self.c.growth if newton_iterations <= self.c.easy_newton or control_by_error else 1.0
-        if control_by_error:
-            q = tol / max(error, 1e-300)
-            ratio = 0.9 * (math.sqrt(q) if order == 1 else q ** (1.0 / (order + 1)))   # sqrt: as before
+        estimates = [(e, tol, p) for e, tol, p in ((error, self.c.tolerance, order),
+                                                    (field_error if self.c.probe_tolerance > 0 else None,
+                                                     self.c.error_tolerance, 1))
+                     if e is not None and tol > 0]
+        factor = self.c.growth if newton_iterations <= self.c.easy_newton or estimates else 1.0
+        if estimates:
+            ratio = min(0.9 * (tol / max(e, 1e-300)) ** (1.0 / (p + 1)) for e, tol, p in estimates)
             factor = min(factor, max(self.c.cutback, min(self.c.growth, ratio)))
-            if error > 2 * tol and dt > self.c.dt_min * (1 + 1e-9):
+            if any(e > 2 * tol for e, tol, _ in estimates) and dt > self.c.dt_min * (1 + 1e-9):
                 # redone with the estimate's own factor, down to REJECTION_LIMIT (not held to
                 # cutback): the first step into a ramp after a long hold is often 5-10x too long
                 self._dt = max(self.c.dt_min, dt * max(REJECTION_LIMIT, min(ratio, self.c.growth)))

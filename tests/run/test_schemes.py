@@ -122,8 +122,6 @@ def test_probe_error_waits_for_history_and_reference_and_survives_a_checkpoint()
     (["time.adaptive=true", "time.probe_tolerance=0.1"], "time.probe_tolerance", "needs time.error_probe"),
     (["time.adaptive=true", 'time.error_probe="p_botom"', "time.probe_tolerance=0.1"], "time.error_probe",
      "did you mean 'p_bottom'"),
-    (["time.adaptive=true", 'time.error_probe="p_bottom"', "time.probe_tolerance=0.1",
-      "time.error_tolerance=0.01"], "time.error_tolerance", "not both"),
 ])
 def test_bad_scheme_keys_are_named(sets, where, message):
     from poroframe.core import scenario as sc

@@ -111,6 +111,30 @@ def test_a_step_far_too_long_is_redone_once_with_the_estimates_factor():
     assert s.propose()[1] == pytest.approx(10.0 * 0.9 * (1 / 30) ** (1 / 3) * 0.2, rel=1e-12)
 
 
+def test_with_both_estimates_the_stricter_sets_the_step_and_either_redoes_it():
+    """error_probe with error_tolerance: the probe's factor (BDF2: cube root) and the fields' (square
+    root) are both computed, the smaller is taken, and either over twice its tolerance redoes the step."""
+    from dataclasses import replace
+    c = StepControl(0.0, 100.0, 1.0, adaptive=True, probe_tolerance=0.5, error_tolerance=1e-3,
+                    growth=2.0, dt_max=100.0)
+    s = TimeStepper(c)
+    s.propose()
+    probe_12 = 0.5 * (0.9 / 1.2) ** 3                # alone, it would grow Δt by 1.2
+    assert s.accept(2, probe_12, 2, 1e-3 * (0.9 / 1.1) ** 2)      # the fields allow 1.1
+    assert s.propose()[1] == pytest.approx(1.1, rel=1e-12)
+    assert not s.accept(2, 1e-9, 2, 2.01e-3)         # a quiet probe does not save a field over 2·tol
+    assert s.propose()[1] == pytest.approx(1.1 * 0.9 * (1 / 2.01) ** 0.5, rel=1e-12)
+    assert not s.accept(2, 2.01 * 0.5, 2, 1e-9)      # nor quiet fields a probe over 2·tol
+    s = TimeStepper(c)
+    s.propose()
+    assert s.accept(2, probe_12, 2, 1e-9)            # quiet fields: the probe sets Δt
+    assert s.propose()[1] == pytest.approx(1.2, rel=1e-12)
+    s = TimeStepper(replace(c, error_tolerance=0.0))
+    s.propose()
+    assert s.accept(2, probe_12, 2, 1.0)             # without error_tolerance no field estimate counts
+    assert s.propose()[1] == pytest.approx(1.2, rel=1e-12)
+
+
 # Terzaghi's column, 40 s on 10 cells, probe control on p_bottom [Pa]
 TERZAGHI = ["time.end=40", "geometry.cells_y=10", "output.every=0", "output.plot=false", "output.fields=[]"]
 PROBE_CONTROL = ["time.adaptive=true", 'time.error_probe="p_bottom"']
@@ -143,6 +167,22 @@ def test_probe_controlled_run_lands_on_must_points_within_a_few_tolerances(tmp_p
     print(f"\n{scheme}: {steps} steps, largest error {error.max():.3g} Pa = {error.max() / tol:.1f} x tol")
     assert error.max() < bound * tol
     assert 10 < steps < most_steps
+
+
+def test_the_field_estimate_next_to_the_probe_shortens_steps_the_probe_alone_takes(tmp_path, reference):
+    """error_probe with error_tolerance on the column: both are held, so the run takes more steps
+    than with the probe alone (measured: 39 and 248), and its probe is no further from the reference."""
+    import numpy as np
+    from tests.helpers import SCENARIOS, run_inprocess
+    base = [*TERZAGHI, *PROBE_CONTROL, "time.probe_tolerance=0.1", 'time.scheme="bdf2"']
+    runs = {k: run_inprocess(SCENARIOS / "terzaghi_column.toml", tmp_path / k, sets)
+            for k, sets in (("alone", base), ("both", [*base, "time.error_tolerance=1e-3"]))}
+    steps = {k: info["statistics"]["steps"] for k, (info, _) in runs.items()}
+    error = {k: np.abs(p["p_bottom"] - np.interp(p["time"], reference["time"], reference["p_bottom"])).max()
+             for k, (_, p) in runs.items()}
+    print(f"\nsteps {steps}, largest p_bottom error [Pa] {error}")
+    assert steps["both"] > 2 * steps["alone"]
+    assert error["both"] <= error["alone"]
 
 
 @pytest.mark.parametrize("key, value, message", [
