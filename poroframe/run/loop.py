@@ -32,7 +32,8 @@ class Start:
 class StepInfo:
     """One attempted step: its end time t [s], Δt [s] and number; the Newton result (None when
     the solve failed) and the error estimate (None if not adaptive or on the first step); the
-    control's count of redone steps so far and whether the run has reached its end."""
+    control's count of redone steps so far and whether the run has reached its end; the field
+    estimate held next to a probe's (None without both)."""
 
     t: float
     dt: float
@@ -41,6 +42,7 @@ class StepInfo:
     error: float | None
     rejected: int
     done: bool
+    field_error: float | None = None
 
 
 class Observer(Protocol):
@@ -137,13 +139,14 @@ class TimeLoop:
             log.info("t = %g s: error estimate %.3g (fields %s) > 2 x tolerance; redoing with dt = %g s",
                      t, solved.error, "-" if solved.field_error is None else f"{solved.field_error:.3g}",
                      self.stepper.propose()[1])
-            self.reject(self._info(t, dt, step, solved.result, solved.error))
+            self.reject(self._info(t, dt, step, solved.result, solved.error, solved.field_error))
             return False
-        self.accept(self._info(t, dt, step, solved.result, solved.error))
+        self.accept(self._info(t, dt, step, solved.result, solved.error, solved.field_error))
         return True
 
-    def _info(self, t: float, dt: float, step: int, result, error: float | None) -> StepInfo:
-        return StepInfo(t, dt, step, result, error, self.stepper.rejected, self.stepper.done)
+    def _info(self, t: float, dt: float, step: int, result, error: float | None,
+              field_error: float | None = None) -> StepInfo:
+        return StepInfo(t, dt, step, result, error, self.stepper.rejected, self.stepper.done, field_error)
 
     def accept(self, info: StepInfo) -> None:
         for o in self.observers:

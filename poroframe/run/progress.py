@@ -15,16 +15,19 @@ from poroframe.run.stepping import TimeStepper
 log = logging.getLogger("poroframe")
 
 
-def line(stepper: TimeStepper, t: float, dt: float, result, started: float) -> str:
+def line(stepper: TimeStepper, t: float, dt: float, result, started: float,
+         errors: tuple[float | None, float | None] = (None, None)) -> str:
     """Step count, time and Δt [s], Newton and Krylov iterations, scaled residual, wall time and
-    the estimated time left [s] (``started``: the loop's start, perf_counter)."""
+    the estimated time left [s] (``started``: the loop's start, perf_counter), and the step's error
+    estimates where it has them (``errors``: the controlling one, the fields' next to a probe's)."""
     elapsed = _time.perf_counter() - started
     done = (t - stepper.c.start) / (stepper.c.end - stepper.c.start)
     eta = elapsed / done * (1 - done) if done > 0 else 0.0
     total = f"{'~' if stepper.c.adaptive else ''}{stepper.expected_steps}"
     return (f"step {stepper.step:5d}/{total}  t = {t:10.4g} s  dt = {dt:9.3g} s  newton {result.iterations:2d}  "
             f"krylov {result.linear_iterations:4d}  |F|/R = {result.residual_norm:9.3e}  "
-            f"elapsed {elapsed:7.1f} s  ETA {eta:7.1f} s")
+            f"elapsed {elapsed:7.1f} s  ETA {eta:7.1f} s"
+            + "".join(f"  {name} {e:.3g}" for name, e in zip(("error", "fields"), errors) if e is not None))
 
 
 class Progress(Observer):
@@ -55,7 +58,7 @@ class Progress(Observer):
             self._bar.set_description_str(f"t = {start.t:g} s", refresh=False)
 
     def on_accept(self, step: StepInfo) -> None:
-        text = line(self._stepper, step.t, step.dt, step.result, self._started)
+        text = line(self._stepper, step.t, step.dt, step.result, self._started, (step.error, step.field_error))
         log.info(text)
         if self._bar is not None:
             total = f"{'~' if self._stepper.c.adaptive else ''}{self._stepper.expected_steps}"

@@ -36,3 +36,13 @@ def test_a_pipe_gets_a_line_per_step_and_quiet_gets_nothing():
     lines = drive(terminal=False).splitlines()
     assert len(lines) == 4 and lines[-1].startswith("step     4/4")
     assert drive(terminal=False, quiet=True) == drive(terminal=True, quiet=True) == ""
+
+
+def test_a_line_shows_the_steps_error_estimates_where_it_has_them():
+    from poroframe.run.progress import line
+    stepper = TimeStepper(StepControl(0.0, 4.0, 1.0))
+    result = SimpleNamespace(iterations=2, linear_iterations=5, residual_norm=1e-9)
+    assert "error" not in line(stepper, 1.0, 1.0, result, 0.0)
+    text = line(stepper, 1.0, 1.0, result, 0.0, (0.0125, 3.5e-4))
+    assert text.endswith("  error 0.0125  fields 0.00035")
+    assert line(stepper, 1.0, 1.0, result, 0.0, (0.0125, None)).endswith("  error 0.0125")

@@ -183,6 +183,7 @@ def test_the_field_estimate_next_to_the_probe_shortens_steps_the_probe_alone_tak
     print(f"\nsteps {steps}, largest p_bottom error [Pa] {error}")
     assert steps["both"] > 2 * steps["alone"]
     assert error["both"] <= error["alone"]
+    assert "  fields " in (tmp_path / "both" / "run.log").read_text()      # each step's field estimate
 
 
 @pytest.mark.parametrize("key, value, message", [
