@@ -168,8 +168,9 @@ def test_space_time_report():
 
 
 @pytest.mark.xfail(strict=True, reason="measured: Set1's reference changes by 1.26 %-points RMS against half its "
-                   "resolution, and its time part alone is 0.23; Set3's reference is 0.57 from the extrapolated "
-                   "fixed-step solution on L3, and its tolerance halvings do not converge (docs/accuracy.md); "
+                   "resolution, and its time part alone is 0.23; Set2's bound with its time error from the "
+                   "fixed-step ladder is 0.21; Set3's reference is 0.57 from the extrapolated fixed-step solution "
+                   "on L3, and probe control's tolerance halvings do not converge (docs/accuracy.md); "
                    "strict, so meeting it is noticed")
 def test_space_time_reference_is_converged():
     """The issue's criterion: each reference changes by < 0.2 %-points RMS against half its
