@@ -134,7 +134,7 @@ TIME_LADDER_RUNG, TIME_LADDER_DTS = "L3", (1.0, 0.5, 0.25)
 TIME_LADDER_SOLVER = ("solver.rtol=1e-9", "solver.stol=1e-9")
 SCHEME_ORDER = {"backward_euler": 1, "bdf2": 2}
 ORDER_SLACK = 0.5       # an observed order within this of the scheme's: the asymptotic range, extrapolated;
-# below it, none; above it, with the scheme's order (Set1: p = 3.2, the Δt = 1 s run's error mostly not Δt²)
+# below it, none; above it, with the scheme's order (conservative; Set1's ladder: p = 2.82)
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
 # (3,420 steps) would take about a day per set on these 2 cores; the controlled run about 260 steps.
 REF_LEVEL, REF_DT, REF_SCHEME = 8, 1.0, "bdf2@0.05"
