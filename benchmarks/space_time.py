@@ -1345,7 +1345,7 @@ def ladder_extrapolation(probes: Mapping, set_: int, ref: Run) -> tuple[list[str
     lines.append(f"  - observed order p = {p:.2f}{how}; projection (Richardson, assumes the asymptotic range): the "
                  f"Δt = {have[-1][0].dt:g} s run's own time error {d2 / (2.0 ** used - 1.0):.3f} %-points RMS")
     times = (probes[set_, ref.name] if (set_, ref.name) in probes else have[-1][1])["time"]
-    (_, coarse), (_, fine) = [(r, resampled(pr, times)) for r, pr in have[-2:]]
+    coarse, fine = (resampled(pr, times) for _, pr in have[-2:])
     u_fine = np.asarray(fine["ldf_pct"])
     return lines, {"time": fine["time"], "ldf_pct": u_fine + (u_fine - coarse["ldf_pct"]) / (2.0 ** used - 1.0)}
 

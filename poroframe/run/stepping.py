@@ -134,10 +134,10 @@ class TimeStepper:
         if not self.c.adaptive:
             self.t, self.step = t_new, self.step + 1
             return True
-        estimates = [(e, tol, p) for e, tol, p in ((error, self.c.tolerance, order),
-                                                    (field_error if self.c.probe_tolerance > 0 else None,
-                                                     self.c.error_tolerance, 1))
-                     if e is not None and tol > 0]
+        estimates = [(error, self.c.tolerance, order)]          # (estimate, its tolerance, its order)
+        if self.c.probe_tolerance > 0:      # with a probe, the fields' estimate is held to error_tolerance too
+            estimates.append((field_error, self.c.error_tolerance, 1))
+        estimates = [(e, tol, p) for e, tol, p in estimates if e is not None and tol > 0]
         factor = self.c.growth if newton_iterations <= self.c.easy_newton or estimates else 1.0
         if estimates:
             ratio = min(0.9 * (tol / max(e, 1e-300)) ** (1.0 / (p + 1)) for e, tol, p in estimates)
