@@ -21,7 +21,8 @@ generated mesh with ``geometry.refinement = k`` and ``algorithm = "hxt"`` (sizes
 ``coarse``/``refined``: the published meshes of
 data/meshes — with a fixed Δt and a scheme (``time.scheme``), or with probe-controlled steps
 (scheme ``bdf2@TOL``: BDF2 whose step is chosen by the ldf_pct probe's error estimate at tolerance TOL
-%-points, the step control of issue 17), on R ranks. A scheme ending in ``+fp`` (``bdf2@0.05+fp``)
+%-points, the step control of issue 17; ``bdf2@TOL,FTOL``: the fields' relative estimate held to FTOL
+too, ``time.error_tolerance``), on R ranks. A scheme ending in ``+fp`` (``bdf2@0.05+fp``)
 solves each step's geometry with the step (``solver.geometry_iterations = 5``) instead of lagging it
 at the step's start as the published scheme does (``geometry_iterations = 0``, set explicitly for
 every other scheme); the report's ``geometry`` column reads it from each run's recorded ``[solver]``.
@@ -113,6 +114,9 @@ SCHEMES = ("backward_euler", "bdf2")
 # run's Δt, up to ADAPTIVE_DT_MAX × Δt: every step length the controller uses scales with Δt, so that a run at
 # Δt/2 and TOL/8 has every step halved (10 s for every run at Δt = 1 s, as before)
 ADAPTIVE = "@"
+# "bdf2@TOL,FTOL": both estimates held, the probe's at TOL and the fields' relative one at FTOL
+# (time.error_tolerance): where the probe is quiet the fields behind it may still move (docs/solvers.md)
+FIELDS = ","
 ADAPTIVE_DT_MAX = 10.0
 ADAPTIVE_STEPS = (257, 0.05)   # accepted steps at tolerance 0.05 over the full protocol (the refined mesh's
                                # Set1 reference, benchmarks/results/solver_protocol.md); steps ∝ TOL^(-1/3)
@@ -235,9 +239,13 @@ def fixed_point(scheme: str) -> tuple[str, bool]:
 
 
 def with_tolerance(scheme: str, tol: float) -> str:
-    """The probe-controlled scheme like ``scheme`` (its time scheme, its geometry) at tolerance ``tol``."""
-    base = scheme_parts(scheme)[0]
-    return f"{base}{ADAPTIVE}{tol:g}" + (FIXED_POINT if fixed_point(scheme)[1] else "")
+    """The probe-controlled scheme like ``scheme`` (its time scheme, its geometry) at tolerance ``tol``.
+    A fields' tolerance moves with it as the steps do: the probe's local error grows as Δt³ under BDF2,
+    the fields' relative estimate as Δt², so it is scaled by (tol / the old tol)^(2/3)."""
+    base, old = scheme_parts(scheme)
+    ftol = field_tolerance(scheme)
+    fields = "" if ftol is None or old is None else f"{FIELDS}{ftol * (tol / old) ** (2 / 3):.3g}"
+    return f"{base}{ADAPTIVE}{tol:g}{fields}" + (FIXED_POINT if fixed_point(scheme)[1] else "")
 
 
 def fixed_steps(scheme: str) -> str:
@@ -257,23 +265,43 @@ def extra_overrides(run: Run, extra: Sequence[str]) -> list[str]:
     return [*extra, *(TIME_LADDER_SOLVER if run in time_ladder(run) else ())]
 
 
+def _tolerances(scheme: str) -> tuple[str, float | None, float | None]:
+    """``"bdf2@0.05,5e-3+fp"`` → ("bdf2", 0.05, 0.005): the time scheme, the probe's tolerance and the
+    fields' (None where not given); a name that is none of these is a SystemExit saying what is allowed."""
+    base, sep, tols = fixed_point(scheme)[0].partition(ADAPTIVE)
+    tol, fsep, ftol = tols.partition(FIELDS)
+    if base not in SCHEMES or (sep and not tol) or (fsep and not ftol):
+        raise SystemExit(f"space_time: scheme {scheme!r}: allowed: {', '.join(SCHEMES)}, each optionally "
+                         f"with {ADAPTIVE}TOL (probe tolerance in %-points, e.g. bdf2{ADAPTIVE}0.05), then "
+                         f"optionally {FIELDS}FTOL (the fields' relative tolerance too, e.g. "
+                         f"bdf2{ADAPTIVE}0.05{FIELDS}5e-3) and then {FIXED_POINT} (the geometry fixed point, "
+                         f"e.g. bdf2{ADAPTIVE}0.05{FIXED_POINT})")
+
+    def positive(text: str, after: str) -> float | None:
+        if not text:
+            return None
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not value > 0:
+            raise SystemExit(f"space_time: scheme {scheme!r}: the tolerance after {after!r} must be a "
+                             "positive number")
+        return value
+
+    return base, positive(tol, ADAPTIVE), positive(ftol, FIELDS)
+
+
 def scheme_parts(scheme: str) -> tuple[str, float | None]:
     """``"bdf2"`` → ("bdf2", None); ``"bdf2@0.05"`` → ("bdf2", 0.05): the time scheme and the probe
-    tolerance [%-points] of an adaptive run (a FIXED_POINT suffix allowed, not part of either)."""
-    base, sep, tol = fixed_point(scheme)[0].partition(ADAPTIVE)
-    if base not in SCHEMES or (sep and not tol):
-        raise SystemExit(f"space_time: scheme {scheme!r}: allowed: {', '.join(SCHEMES)}, each optionally "
-                         f"with {ADAPTIVE}TOL (probe tolerance in %-points, e.g. bdf2{ADAPTIVE}0.05) and then "
-                         f"{FIXED_POINT} (the geometry fixed point, e.g. bdf2{ADAPTIVE}0.05{FIXED_POINT})")
-    if not tol:
-        return base, None
-    try:
-        value = float(tol)
-    except ValueError:
-        value = math.nan
-    if not value > 0:
-        raise SystemExit(f"space_time: scheme {scheme!r}: the tolerance after {ADAPTIVE!r} must be a positive number")
-    return base, value
+    tolerance [%-points] of an adaptive run (a fields' tolerance and a FIXED_POINT suffix allowed, not
+    part of either)."""
+    return _tolerances(scheme)[:2]
+
+
+def field_tolerance(scheme: str) -> float | None:
+    """``"bdf2@0.05,5e-3"`` → 0.005: the fields' relative tolerance held next to the probe's, or None."""
+    return _tolerances(scheme)[2]
 
 
 def scheme_overrides(scheme: str) -> list[str]:
@@ -287,6 +315,8 @@ def scheme_overrides(scheme: str) -> list[str]:
     if tol is not None:
         sets += ["time.adaptive=true", 'time.predictor="linear"', 'time.error_probe="ldf_pct"',
                  f"time.probe_tolerance={tol:g}"]
+    if (ftol := field_tolerance(scheme)) is not None:
+        sets.append(f"time.error_tolerance={ftol:g}")
     return sets
 
 

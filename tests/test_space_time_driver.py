@@ -72,6 +72,25 @@ def test_the_geometry_fixed_point_is_a_scheme_suffix_kept_by_every_derived_run()
     assert args.schemes == ["bdf2@0.05+fp"]
 
 
+def test_a_scheme_can_hold_the_fields_estimate_next_to_the_probes():
+    both = "bdf2@0.05,5e-3+fp"
+    assert st.scheme_parts(both) == ("bdf2", 0.05) and st.field_tolerance(both) == 0.005
+    assert st.field_tolerance("bdf2@0.05+fp") is None and st.field_tolerance("bdf2") is None
+    for bad in ("bdf2@0.05,", "bdf2@0.05,-1", "bdf2@0.05,x+fp", "bdf2,5e-3", "bdf2@,5e-3"):
+        with pytest.raises(SystemExit, match="scheme"):
+            st.scheme_parts(bad)
+    o = st.run_overrides(st.Run(3, "refined", 1.0, both, 2), 10)
+    assert "time.error_tolerance=0.005" in o and "time.probe_tolerance=0.05" in o
+    assert "solver.geometry_iterations=5" in o
+    assert not any("error_tolerance" in x for x in st.run_overrides(st.Run(3, "L3", 1.0, "bdf2@0.05+fp"), 10))
+    # every step halved: the probe's tolerance / 8 (local error ∝ Δt³), the fields' / 4 (∝ Δt²)
+    assert st.with_tolerance(both, 0.00625) == "bdf2@0.00625,0.00125+fp"
+    assert st.half_resolution(st.Run(3, "L8", 1.0, both)).scheme == "bdf2@0.4,0.02+fp"
+    assert st.fixed_steps(both) == "bdf2+fp"
+    assert st.Run(3, "refined", 1.0, both, 2).name == "refined_1_bdf2@0.05,5e-3+fp_r2"
+    assert st.parser().parse_args(["plan", "--schemes", both]).schemes == [both]
+
+
 def test_names_rungs_and_overrides():
     assert st.Run(1, "L-3", 0.5, "bdf2").name == "L-3_0.5_bdf2"
     assert st.Run(1, "refined", 1.0, "backward_euler", 2).name == "refined_1_backward_euler_r2"
