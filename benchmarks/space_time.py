@@ -422,7 +422,8 @@ _GENERATED = tuple(f"L{k}" for k in range(7))
 # keeps probe control on every rung to L5 (and L6 at the reference's tolerance), fixed steps on the
 # meshes where they are cheap, the study's own configurations, and the reference's checks
 # (``ladder``): 74 runs per set, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15); 81 with
-# the fixed-point family (2026-12-21; its refined rung 2026-12-22).
+# the fixed-point family (2026-12-21; its refined rung 2026-12-22); 85 (Set3: 86) with the time
+# ladders and both estimates (2026-12-24).
 LADDER = (
     Family((SHIPPED, *_GENERATED[:6], "coarse", "refined"), (1.0,), tuple(f"bdf2@{t:g}" for t in TOLERANCES),
            (2,), "probe-controlled BDF2 (issue 17's step control): the front's main family"),
@@ -431,6 +432,9 @@ LADDER = (
            "the geometry fixed point at the reference's tolerance: the defaults' candidates (Set3's lagged "
            "geometry stalls on fine meshes: benchmarks/results/set3_stall/README.md), the study's "
            "meshes among them (closer to the reference than generated rungs of their size)"),
+    Family(("refined",), (1.0,), (f"bdf2@0.05{FIELDS}5e-3{FIXED_POINT}",), (2,),
+           "both estimates held: the probe's at the reference's tolerance and the fields' at 5e-3 (where "
+           "the probe is quiet the fields behind it still move; docs/solvers.md)"),
     Family((SHIPPED, *_GENERATED[:3]), (4.0, 2.0, 1.0), SCHEMES, (2,),
            "fixed steps: the shipped scheme (backward Euler) and BDF2, on the meshes where they are cheap"),
     Family(("coarse", PUBLISHED_RUN[0]), (PUBLISHED_RUN[1],), (PUBLISHED_RUN[2],), (2,),
