@@ -248,6 +248,12 @@ def with_tolerance(scheme: str, tol: float) -> str:
     return f"{base}{ADAPTIVE}{tol:g}{fields}" + (FIXED_POINT if fixed_point(scheme)[1] else "")
 
 
+def with_fields(scheme: str, ftol: float) -> str:
+    """``scheme`` (probe-controlled) with the fields' estimate held at ``ftol`` too."""
+    base, tol = scheme_parts(scheme)
+    return f"{base}{ADAPTIVE}{tol:g}{FIELDS}{ftol:g}" + (FIXED_POINT if fixed_point(scheme)[1] else "")
+
+
 def fixed_steps(scheme: str) -> str:
     """``"bdf2@0.05+fp"`` → ``"bdf2+fp"``: the time scheme and geometry of ``scheme`` at fixed steps."""
     return scheme_parts(scheme)[0] + (FIXED_POINT if fixed_point(scheme)[1] else "")
@@ -416,6 +422,8 @@ class Family:
 
 
 TOLERANCES = (0.4, 0.2, 0.1, 0.05)    # %-points: the probe-controlled family, steps × 2^(1/3) per halving
+FIXED_POINT_RUNGS = ("L3", "R3", "L4", "R4", "coarse", "L5", "refined")   # coarsest first
+BOTH_FIELDS = 5e-3      # the fields' relative tolerance of the both-estimates family
 _GENERATED = tuple(f"L{k}" for k in range(7))
 # The default ladder. The full cross product (``--grid``: 11 rungs × 5 Δt × 2 schemes per set) is
 # mostly fixed small steps on big meshes (L8 at Δt = 0.25 s: 3,420 steps of about 40 s). The ladder
@@ -428,13 +436,13 @@ LADDER = (
     Family((SHIPPED, *_GENERATED[:6], "coarse", "refined"), (1.0,), tuple(f"bdf2@{t:g}" for t in TOLERANCES),
            (2,), "probe-controlled BDF2 (issue 17's step control): the front's main family"),
     Family(("L6",), (1.0,), ("bdf2@0.05",), (2,), "one rung below the reference at its tolerance"),
-    Family(("L3", "R3", "L4", "R4", "coarse", "L5", "refined"), (1.0,), (f"bdf2@0.05{FIXED_POINT}",), (2,),
+    Family(FIXED_POINT_RUNGS, (1.0,), (f"bdf2@0.05{FIXED_POINT}",), (2,),
            "the geometry fixed point at the reference's tolerance: the defaults' candidates (Set3's lagged "
            "geometry stalls on fine meshes: benchmarks/results/set3_stall/README.md), the study's "
            "meshes among them (closer to the reference than generated rungs of their size)"),
-    Family(("refined",), (1.0,), (f"bdf2@0.05{FIELDS}5e-3{FIXED_POINT}",), (2,),
-           "both estimates held: the probe's at the reference's tolerance and the fields' at 5e-3 (where "
-           "the probe is quiet the fields behind it still move; docs/solvers.md)"),
+    Family(("L3", "refined"), (1.0,), (with_fields(f"bdf2@0.05{FIXED_POINT}", BOTH_FIELDS),), (2,),
+           f"both estimates held: the probe's at the reference's tolerance and the fields' at {BOTH_FIELDS:g} "
+           "(where the probe is quiet the fields behind it still move; docs/solvers.md)"),
     Family((SHIPPED, *_GENERATED[:3]), (4.0, 2.0, 1.0), SCHEMES, (2,),
            "fixed steps: the shipped scheme (backward Euler) and BDF2, on the meshes where they are cheap"),
     Family(("coarse", PUBLISHED_RUN[0]), (PUBLISHED_RUN[1],), (PUBLISHED_RUN[2],), (2,),
@@ -1018,14 +1026,21 @@ def halved_step_rungs(probes: Mapping, set_: int, ref: Run) -> list[str]:
             and (set_, Run(set_, g, ref.dt, ref.scheme).name) in probes]
 
 
-def step_change(probes: Mapping, set_: int, ref: Run, rung: str, times=None) -> dict[str, np.ndarray]:
-    """ldf_pct of ``rung`` at 1/8 of the reference's tolerance minus at its tolerance, both linearly
-    interpolated onto ``times`` (default: the first's output times)."""
-    tol = scheme_parts(ref.scheme)[1]
-    f = probes[set_, Run(set_, rung, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE)).name]
-    c = probes[set_, Run(set_, rung, ref.dt, ref.scheme).name]
+def scheme_change(probes: Mapping, set_: int, rung: str, dt: float, scheme: str, base: str,
+                  times=None) -> dict[str, np.ndarray]:
+    """ldf_pct of ``rung`` in ``scheme`` minus in ``base``, both linearly interpolated onto ``times``
+    (default: the first's output times)."""
+    f = probes[set_, Run(set_, rung, dt, scheme).name]
+    c = probes[set_, Run(set_, rung, dt, base).name]
     t = np.asarray(f["time"] if times is None else times)
     return {"time": t, "ldf_pct": np.interp(t, f["time"], f["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])}
+
+
+def step_change(probes: Mapping, set_: int, ref: Run, rung: str, times=None) -> dict[str, np.ndarray]:
+    """ldf_pct of ``rung`` at 1/8 of the reference's tolerance minus at its tolerance (the steps halved)."""
+    tol = scheme_parts(ref.scheme)[1]
+    return scheme_change(probes, set_, rung, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE), ref.scheme,
+                         times)
 
 
 def time_corrected(probes: Mapping, set_: int, ref: Run) -> tuple[str, dict] | None:
@@ -1331,7 +1346,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
         if np.isfinite(change_space) and again:
             lines.append(criterion_line(s, "the time-corrected reference", change_space, again[-1][1], criterion))
         ladder_lines, time_error = time_ladder_lines(probes, s, ref)
-        lines += ladder_lines
+        lines += ladder_lines + both_estimates_lines(probes, s, ref)
         if np.isfinite(change_space) and np.isfinite(time_error):
             lines.append(criterion_line(s, "the reference (time part: its time error from the fixed-step ladder)",
                                         change_space, time_error, criterion))
@@ -1411,6 +1426,27 @@ def time_ladder_lines(probes: Mapping, set_: int, ref: Run) -> tuple[list[str], 
         lines.append(f"  - {run.rung} at tolerance {tol / HALF_TOLERANCE ** k:g} against the extrapolated "
                      f"solution: RMSE {d:.3f}, max {m:.3f} (its time error, estimated)")
     return lines, own
+
+
+def both_estimates_lines(probes: Mapping, set_: int, ref: Run) -> list[str]:
+    """What holding the fields' estimate too (at BOTH_FIELDS) changes, on each rung run both ways in
+    ``ref``'s scheme, and how much that change differs between the coarsest and the finest such rung: a
+    measure of how much the time error depends on the mesh (the time-corrected reference assumes it
+    does not). Empty where fewer than one rung has both runs."""
+    if scheme_parts(ref.scheme)[1] is None:
+        return []
+    both = with_fields(ref.scheme, BOTH_FIELDS)
+    rungs = [g for g in FIXED_POINT_RUNGS if all((set_, Run(set_, g, ref.dt, sc).name) in probes
+                                                 for sc in (both, ref.scheme))]
+    lines = [f"- Set{set_}, time: {g} in {both} against {g} in {ref.scheme} (the fields' estimate held too): "
+             f"RMSE {errors_against(*(probes[set_, Run(set_, g, ref.dt, sc).name] for sc in (ref.scheme, both)))[0]:.3f} "
+             "(measured)" for g in rungs]
+    if len(rungs) >= 2:
+        coarse, fine = (scheme_change(probes, set_, g, ref.dt, both, ref.scheme) for g in (rungs[0], rungs[-1]))
+        d, m, _ = errors_against(fine, coarse)
+        lines.append(f"  - that change, {rungs[0]} against {rungs[-1]}: RMSE {d:.3f}, max {m:.3f} (how much the "
+                     "time error depends on the mesh)")
+    return lines
 
 
 def criterion_line(set_: int, what: str, space: float, time: float, criterion: float) -> str:

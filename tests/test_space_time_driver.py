@@ -417,6 +417,24 @@ def test_the_fixed_step_time_ladder_gives_the_order_and_each_controlled_runs_tim
     assert math.isnan(e) and "no observed order" in lines[-1]
 
 
+def test_the_report_says_how_much_the_field_estimates_change_depends_on_the_mesh():
+    ref = st.Run(3, "L8", 1.0, "bdf2@0.05+fp")
+    both = st.with_fields(ref.scheme, st.BOTH_FIELDS)
+    assert both == "bdf2@0.05,0.005+fp" and st.Run(3, "refined", 1.0, both, 2) in st.ladder([3])
+    t = np.linspace(0.0, 855.0, 400)
+    base = 100.0 + 30.0 * np.sin(t / 40.0)
+    probes = {(3, st.Run(3, g, 1.0, sc).name): {"time": t, "ldf_pct": base + shift}
+              for g, changes in (("L3", 0.1), ("refined", -0.2)) for sc, shift in ((ref.scheme, 0.0), (both, changes))}
+    lines = st.both_estimates_lines(probes, 3, ref)
+    assert len(lines) == 3
+    assert lines[0].startswith("- Set3, time: L3 in bdf2@0.05,0.005+fp") and "RMSE 0.100" in lines[0]
+    assert lines[1].startswith("- Set3, time: refined in") and "RMSE 0.200" in lines[1]
+    assert "L3 against refined: RMSE 0.300" in lines[2]            # opposite changes: they differ by their sum
+    del probes[3, st.Run(3, "refined", 1.0, both).name]            # one rung: no comparison of the changes
+    assert len(st.both_estimates_lines(probes, 3, ref)) == 1
+    assert st.both_estimates_lines(probes, 3, st.Run(3, "L8", 1.0, "bdf2+fp")) == []   # fixed steps: none
+
+
 def test_the_time_ladder_compares_each_pair_at_the_coarser_runs_step_times():
     """Not on the reference's output times: interpolating a curved probe between 1 s samples errs by
     about Δt²/8·|u''| (0.7 here), an O(Δt²) error of its own on top of BDF2's."""
