@@ -430,7 +430,7 @@ _GENERATED = tuple(f"L{k}" for k in range(7))
 # keeps probe control on every rung to L5 (and L6 at the reference's tolerance), fixed steps on the
 # meshes where they are cheap, the study's own configurations, and the reference's checks
 # (``ladder``): 74 runs per set, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15); 81 with
-# the fixed-point family (2026-12-21; its refined rung 2026-12-22); 85 (Set3: 86) with the time
+# the fixed-point family (2026-12-21; its refined rung 2026-12-22); 86 (Set3: 87) with the time
 # ladders and both estimates (2026-12-24).
 LADDER = (
     Family((SHIPPED, *_GENERATED[:6], "coarse", "refined"), (1.0,), tuple(f"bdf2@{t:g}" for t in TOLERANCES),
@@ -1432,15 +1432,18 @@ def both_estimates_lines(probes: Mapping, set_: int, ref: Run) -> list[str]:
     """What holding the fields' estimate too (at BOTH_FIELDS) changes, on each rung run both ways in
     ``ref``'s scheme, and how much that change differs between the coarsest and the finest such rung: a
     measure of how much the time error depends on the mesh (the time-corrected reference assumes it
-    does not). Empty where fewer than one rung has both runs."""
+    does not). Empty where no rung has both runs."""
     if scheme_parts(ref.scheme)[1] is None:
         return []
     both = with_fields(ref.scheme, BOTH_FIELDS)
-    rungs = [g for g in FIXED_POINT_RUNGS if all((set_, Run(set_, g, ref.dt, sc).name) in probes
-                                                 for sc in (both, ref.scheme))]
-    lines = [f"- Set{set_}, time: {g} in {both} against {g} in {ref.scheme} (the fields' estimate held too): "
-             f"RMSE {errors_against(*(probes[set_, Run(set_, g, ref.dt, sc).name] for sc in (ref.scheme, both)))[0]:.3f} "
-             "(measured)" for g in rungs]
+    rungs, lines = [], []
+    for g in FIXED_POINT_RUNGS:
+        alone, held = (probes.get((set_, Run(set_, g, ref.dt, sc).name)) for sc in (ref.scheme, both))
+        if alone is None or held is None:
+            continue
+        rungs.append(g)
+        lines.append(f"- Set{set_}, time: {g} in {both} against {g} in {ref.scheme} (the fields' estimate held "
+                     f"too): RMSE {errors_against(alone, held)[0]:.3f} (measured)")
     if len(rungs) >= 2:
         coarse, fine = (scheme_change(probes, set_, g, ref.dt, both, ref.scheme) for g in (rungs[0], rungs[-1]))
         d, m, _ = errors_against(fine, coarse)
