@@ -134,7 +134,13 @@ HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every �
 # Its runs solve Newton to rtol = stol = 1e-9 (TIME_LADDER_SOLVER, after every --set): at 1e-7 the error
 # of stopping each step's solve adds up over the steps, 0.025, 0.046 and 0.13 %-points RMS at Δt = 1, 0.5
 # and 0.25 s on Set3's L3, and the Δt = 0.5 → 0.25 s change does not shrink after 560 s (findings, fifteenth try).
-TIME_LADDER_RUNG, TIME_LADDER_DTS = "L3", (1.0, 0.5, 0.25)
+# A second, finer ladder on the refined mesh (the defaults'), for the sets whose time error is not L3's
+# (Set3: what holding the fields' estimate changes differs by 0.39 RMS between L3 and the refined mesh,
+# findings, seventeenth try). Two runs give no order of their own: it extrapolates with L3's.
+TIME_LADDERS = {"L3": (1.0, 0.5, 0.25), "refined": (1.0, 0.5)}      # rung → its Δt [s], coarsest first
+TIME_LADDER_RUNG = "L3"                 # the ladder whose three runs give the observed order
+TIME_LADDER_DTS = TIME_LADDERS[TIME_LADDER_RUNG]
+FINE_TIME_LADDER_SETS = (3,)            # the sets whose ladder has the refined rung's too
 TIME_LADDER_SOLVER = ("solver.rtol=1e-9", "solver.stol=1e-9")
 SCHEME_ORDER = {"backward_euler": 1, "bdf2": 2}
 ORDER_SLACK = 0.5       # an observed order within this of the scheme's: the asymptotic range, extrapolated;
@@ -259,16 +265,22 @@ def fixed_steps(scheme: str) -> str:
     return scheme_parts(scheme)[0] + (FIXED_POINT if fixed_point(scheme)[1] else "")
 
 
-def time_ladder(ref: Run) -> list[Run]:
-    """The fixed-step runs of ``ref``'s time ladder, coarsest first: TIME_LADDER_RUNG at each of
-    TIME_LADDER_DTS in ``ref``'s scheme and geometry without probe control, on ``ref``'s ranks."""
-    return [Run(ref.set, TIME_LADDER_RUNG, d, fixed_steps(ref.scheme), ref.ranks) for d in TIME_LADDER_DTS]
+def time_ladder(ref: Run, rung: str = TIME_LADDER_RUNG) -> list[Run]:
+    """The fixed-step runs of ``ref``'s time ladder on ``rung``, coarsest first: the rung at each of its
+    TIME_LADDERS Δt in ``ref``'s scheme and geometry without probe control, on ``ref``'s ranks."""
+    return [Run(ref.set, rung, d, fixed_steps(ref.scheme), ref.ranks) for d in TIME_LADDERS[rung]]
+
+
+def time_ladder_rungs(set_: int) -> tuple[str, ...]:
+    """The rungs with a fixed-step time ladder in ``set_``'s plan, coarsest first."""
+    return (TIME_LADDER_RUNG, *(g for g in TIME_LADDERS if g != TIME_LADDER_RUNG and set_ in FINE_TIME_LADDER_SETS))
 
 
 def extra_overrides(run: Run, extra: Sequence[str]) -> list[str]:
     """The user's ``--set`` overrides of ``run``, then what its family fixes (TIME_LADDER_SOLVER for a
     time-ladder run: it wins over a --set Newton tolerance)."""
-    return [*extra, *(TIME_LADDER_SOLVER if run in time_ladder(run) else ())]
+    in_ladder = run.rung in TIME_LADDERS and run in time_ladder(run, run.rung)
+    return [*extra, *(TIME_LADDER_SOLVER if in_ladder else ())]
 
 
 def _tolerances(scheme: str) -> tuple[str, float | None, float | None]:
@@ -431,7 +443,7 @@ _GENERATED = tuple(f"L{k}" for k in range(7))
 # meshes where they are cheap, the study's own configurations, and the reference's checks
 # (``ladder``): 74 runs per set, about 6 h per set on 2 cores (estimate of ``plan``, 2026-12-15); 81 with
 # the fixed-point family (2026-12-21; its refined rung 2026-12-22); 86 (Set3: 87) with the time
-# ladders and both estimates (2026-12-24).
+# ladders and both estimates (2026-12-24); Set3 89 with its refined time ladder.
 LADDER = (
     Family((SHIPPED, *_GENERATED[:6], "coarse", "refined"), (1.0,), tuple(f"bdf2@{t:g}" for t in TOLERANCES),
            (2,), "probe-controlled BDF2 (issue 17's step control): the front's main family"),
@@ -471,7 +483,7 @@ def ladder(sets: Iterable[int] = SETS, ref: Run | None = None, families: Sequenc
             runs += [Run(s, c.rung, c.dt, c.scheme, r.ranks) for c in (coarser(r, k) for k in (1, 2, 3))]
             runs += [Run(s, g, r.dt, with_tolerance(r.scheme, t), r.ranks)
                      for g in TIME_CHECK_RUNGS for t in (tol, tol / HALF_TOLERANCE)]
-            runs += time_ladder(r)
+            runs += [x for g in time_ladder_rungs(s) for x in time_ladder(r, g)]
         runs.append(r)
     return list(dict.fromkeys(runs))
 
@@ -1055,12 +1067,13 @@ def time_corrected(probes: Mapping, set_: int, ref: Run) -> tuple[str, dict] | N
         return None
     r = probes[set_, ref.name]
     t = np.asarray(r["time"])
-    same = Run(set_, TIME_LADDER_RUNG, ref.dt, ref.scheme).name
-    extrapolated = ladder_extrapolation(probes, set_, ref)[1] if (set_, same) in probes else None
-    if extrapolated is not None:          # the fixed-step ladder's: every step halved, not only some
-        c = probes[set_, same]
+    for g, _, extrapolated in reversed(ladder_extrapolations(probes, set_, ref)):     # the finest ladder first
+        same = Run(set_, g, ref.dt, ref.scheme).name
+        if extrapolated is None or (set_, same) not in probes:
+            continue
+        c = probes[set_, same]               # the fixed-step ladder's: every step halved, not only some
         change = np.interp(t, extrapolated["time"], extrapolated["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])
-        return (f"{ref.name} + (the extrapolated fixed-step {TIME_LADDER_RUNG} − {TIME_LADDER_RUNG} at {tol:g})",
+        return (f"{ref.name} + (the extrapolated fixed-step {g} − {g} at {tol:g})",
                 {"time": t, "ldf_pct": np.asarray(r["ldf_pct"]) + change})
     both = halved_step_rungs(probes, set_, ref)
     if not both:
@@ -1202,9 +1215,11 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
            "Δt = 4 s, 6 s for Δt = 2 s). 'RMSE at 5 s': the same with every run's LDF integral "
            "renormalised by its value at 5 s linearly interpolated in time (the shift of the normalisation "
            "removed). 'Time-corrected reference': the reference plus its time error estimated on a cheaper "
-           f"rung: where the fixed-step time ladder ({TIME_LADDER_RUNG} at Δt = "
-           f"{', '.join(f'{d:g}' for d in TIME_LADDER_DTS)} s) is in the asymptotic range, the extrapolated "
-           f"solution minus {TIME_LADDER_RUNG} at the reference's tolerance; else the change that halving the "
+           "rung: where a fixed-step time ladder (" + "; ".join(
+               f"{g} at Δt = {', '.join(f'{d:g}' for d in dts)} s" for g, dts in TIME_LADDERS.items())
+           + f", the latter for Set{', Set'.join(map(str, FINE_TIME_LADDER_SETS))} only, with "
+           f"{TIME_LADDER_RUNG}'s order) is in the asymptotic range, the finest such ladder's extrapolated "
+           "solution minus that rung at the reference's tolerance; else the change that halving the "
            "steps (tolerance / 8) makes on the finest rung run at both tolerances (see 'Reference "
            "convergence' for how much that change depends on the mesh). "
            "'geometry': how the run updated the mesh in a step (motion = \"updated\"): "
@@ -1353,50 +1368,76 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
     return lines
 
 
-def ladder_extrapolation(probes: Mapping, set_: int, ref: Run) -> tuple[list[str], dict | None]:
-    """The fixed-step time ladder of ``ref`` (``time_ladder``): each Δt against the next (halved), the
-    observed order p of those differences (d_k = C·Δt_k^p: d_1/d_2 = 2^p), the Richardson estimate of the
-    finest run's own error d_2/(2^p − 1) and, where p is within ORDER_SLACK of the scheme's order (the
-    asymptotic range; below it none; above it with p = the scheme's order, conservative), the
-    extrapolated solution u_4 + (u_4 − u_2)/(2^p − 1). The differences are taken at the coarser run's
-    step times, which the finer run has too: on other times the linear interpolation of each run adds
-    an O(Δt²) error of its own (on Set3 0.213 and 0.056 RMS on L8's times against 0.173 and 0.045). The
-    extrapolated solution is on the reference's output times (the finest run's without the reference's
-    probes), as the tables are; (the lines, that solution or None)."""
-    runs = [Run(set_, r.rung, r.dt, r.scheme) for r in time_ladder(ref)]        # 1-rank names
+def ladder_extrapolation(probes: Mapping, set_: int, ref: Run, rung: str = TIME_LADDER_RUNG,
+                         order: float | None = None) -> tuple[list[str], dict | None, float]:
+    """The fixed-step time ladder of ``ref`` on ``rung`` (``time_ladder``): each Δt against the next
+    (halved), the observed order p of those differences (d_k = C·Δt_k^p: d_1/d_2 = 2^p), the Richardson
+    estimate of the finest run's own error d_2/(2^p − 1) and, where p is within ORDER_SLACK of the
+    scheme's order (the asymptotic range; below it none; above it with p = the scheme's order,
+    conservative), the extrapolated solution u_4 + (u_4 − u_2)/(2^p − 1). A ladder of two runs has no
+    order of its own: with ``order`` (another rung's, as used there) it extrapolates with that, else not.
+    The differences are taken at the coarser run's step times, which the finer run has too: on other
+    times the linear interpolation of each run adds an O(Δt²) error of its own (on Set3 0.213 and 0.056
+    RMS on L8's times against 0.173 and 0.045). The extrapolated solution is on the reference's output
+    times (the finest run's without the reference's probes), as the tables are; (the lines, that
+    solution or None, the order it used or NaN)."""
+    runs = [Run(set_, r.rung, r.dt, r.scheme) for r in time_ladder(ref, rung)]        # 1-rank names
     have = [(r, probes[set_, r.name]) for r in runs if (set_, r.name) in probes]
     if len(have) < 2:
         return [f"- Set{set_}, time (fixed steps): needs " + ", ".join(r.name for r in runs
-                                                                       if (set_, r.name) not in probes)], None
+                                                                       if (set_, r.name) not in probes)], None, math.nan
     lines, diffs = [], []
     for (a, pa), (b, pb) in zip(have, have[1:]):
         d, m, _ = errors_against(pa, pb)      # at the coarser run's step times, which the finer one has
         diffs.append((a.dt / b.dt, d))
         lines.append(f"- Set{set_}, time (fixed steps): {a.rung} at Δt = {a.dt:g} s against Δt = {b.dt:g} s "
                      f"({fixed_steps(ref.scheme)}, {', '.join(TIME_LADDER_SOLVER)}): RMSE {d:.3f}, max {m:.3f} (measured)")
-    if len(diffs) < 2 or not all(math.isclose(r, 2.0) for r, _ in diffs):
-        return lines, None
-    (_, d1), (_, d2) = diffs[-2:]
-    p = math.log2(d1 / d2) if d1 > 0 and d2 > 0 else math.nan
-    if not (np.isfinite(p) and p > 0):
-        lines.append(f"  - no observed order (the differences do not shrink: {d1:.3f}, {d2:.3f})")
-        return lines, None
-    order = SCHEME_ORDER[scheme_parts(ref.scheme)[0]]
-    if p < order - ORDER_SLACK:
-        lines.append(f"  - observed order p = {p:.2f}, below the scheme's {order} (− {ORDER_SLACK:g}): not in the "
-                     "asymptotic range, so no extrapolation")
-        return lines, None
-    # far above the scheme's order (pre-asymptotic, or a coarsest run spoilt by something else): the
-    # scheme's order, which overstates the finest run's error (conservative, as GCI's min(p, formal))
-    used = p if p <= order + ORDER_SLACK else order
-    how = "" if used == p else (f", above the scheme's {order} (+ {ORDER_SLACK:g}): extrapolated with {order}, which "
-                                "overstates the finest run's error (conservative)")
-    lines.append(f"  - observed order p = {p:.2f}{how}; projection (Richardson, assumes the asymptotic range): the "
-                 f"Δt = {have[-1][0].dt:g} s run's own time error {d2 / (2.0 ** used - 1.0):.3f} %-points RMS")
+    if not all(math.isclose(r, 2.0) for r, _ in diffs):
+        return lines, None, math.nan
+    if len(diffs) >= 2:
+        used, why = observed_ladder_order(diffs[-2][1], diffs[-1][1], SCHEME_ORDER[scheme_parts(ref.scheme)[0]])
+    elif order is not None and np.isfinite(order):
+        used, why = order, (f"two runs give no order of their own: extrapolated with {TIME_LADDER_RUNG}'s, p = "
+                            f"{order:.2f} (assumes this rung's time error converges as that rung's)")
+    else:
+        return lines, None, math.nan
+    if not np.isfinite(used):
+        return [*lines, f"  - {why}"], None, math.nan
+    lines.append(f"  - {why}; projection (Richardson, assumes the asymptotic range): the Δt = {have[-1][0].dt:g} s "
+                 f"run's own time error {diffs[-1][1] / (2.0 ** used - 1.0):.3f} %-points RMS")
     times = (probes[set_, ref.name] if (set_, ref.name) in probes else have[-1][1])["time"]
     coarse, fine = (resampled(pr, times) for _, pr in have[-2:])
     u_fine = np.asarray(fine["ldf_pct"])
-    return lines, {"time": fine["time"], "ldf_pct": u_fine + (u_fine - coarse["ldf_pct"]) / (2.0 ** used - 1.0)}
+    return lines, {"time": fine["time"], "ldf_pct": u_fine + (u_fine - coarse["ldf_pct"]) / (2.0 ** used - 1.0)}, used
+
+
+def observed_ladder_order(d1: float, d2: float, order: int) -> tuple[float, str]:
+    """The order a ladder extrapolates with, from its last two differences d1, d2 (Δt halved between
+    them), and what it is: log2(d1/d2) within ORDER_SLACK of the scheme's ``order``; ``order`` where the
+    observed one is far above it (pre-asymptotic, or a coarsest run spoilt by something else: it
+    overstates the finest run's error, conservative as GCI's min(p, formal)); NaN where it is below or
+    there is none."""
+    p = math.log2(d1 / d2) if d1 > 0 and d2 > 0 else math.nan
+    if not (np.isfinite(p) and p > 0):
+        return math.nan, f"no observed order (the differences do not shrink: {d1:.3f}, {d2:.3f})"
+    if p < order - ORDER_SLACK:
+        return math.nan, (f"observed order p = {p:.2f}, below the scheme's {order} (− {ORDER_SLACK:g}): not in the "
+                          "asymptotic range, so no extrapolation")
+    if p > order + ORDER_SLACK:
+        return float(order), (f"observed order p = {p:.2f}, above the scheme's {order} (+ {ORDER_SLACK:g}): "
+                              f"extrapolated with {order}, which overstates the finest run's error (conservative)")
+    return p, f"observed order p = {p:.2f}"
+
+
+def ladder_extrapolations(probes: Mapping, set_: int, ref: Run) -> list[tuple[str, list[str], dict | None]]:
+    """Every time ladder of ``set_`` (``time_ladder_rungs``, coarsest first) as (rung, lines, extrapolated
+    solution or None); the finer ladders extrapolate with TIME_LADDER_RUNG's order."""
+    lines, extrapolated, order = ladder_extrapolation(probes, set_, ref)
+    out = [(TIME_LADDER_RUNG, lines, extrapolated)]
+    for g in time_ladder_rungs(set_)[1:]:
+        lines_g, extrapolated_g, _ = ladder_extrapolation(probes, set_, ref, g, order)
+        out.append((g, lines_g, extrapolated_g))
+    return out
 
 
 def resampled(p: Mapping[str, np.ndarray], times) -> dict[str, np.ndarray]:
@@ -1408,23 +1449,27 @@ def resampled(p: Mapping[str, np.ndarray], times) -> dict[str, np.ndarray]:
 
 
 def time_ladder_lines(probes: Mapping, set_: int, ref: Run) -> tuple[list[str], float]:
-    """``ladder_extrapolation``'s lines and, against its extrapolated solution, each probe-controlled run
-    of the rung in ``ref``'s scheme (at its tolerance, /8 and /64: its time error, estimated; taken as the
-    reference's, as far as the time error does not depend on the mesh); (the lines, that estimate for
-    the reference's tolerance, or NaN)."""
-    lines, extrapolated = ladder_extrapolation(probes, set_, ref)
-    own = math.nan
-    if extrapolated is None:
-        return lines, own
+    """``ladder_extrapolations``' lines and, against each extrapolated solution, each probe-controlled run
+    of that rung in ``ref``'s scheme (at its tolerance, /8 and /64, and with the fields' estimate held
+    too: its time error, estimated; taken as the reference's, as far as the time error does not depend
+    on the mesh); (the lines, that estimate for the reference's tolerance on the finest ladder that has
+    it, or NaN)."""
+    lines, own = [], math.nan
     tol = scheme_parts(ref.scheme)[1]
-    for k in range(3):
-        run = Run(set_, TIME_LADDER_RUNG, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** k))
-        if (set_, run.name) not in probes:
+    for g, ladder_lines, extrapolated in ladder_extrapolations(probes, set_, ref):
+        lines += ladder_lines
+        if extrapolated is None or tol is None:
             continue
-        d, m, _ = errors_against(extrapolated, probes[set_, run.name])
-        own = d if k == 0 else own
-        lines.append(f"  - {run.rung} at tolerance {tol / HALF_TOLERANCE ** k:g} against the extrapolated "
-                     f"solution: RMSE {d:.3f}, max {m:.3f} (its time error, estimated)")
+        schemes = [with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** k) for k in range(3)]
+        for k, sc in enumerate([*schemes, with_fields(ref.scheme, BOTH_FIELDS)]):
+            run = Run(set_, g, ref.dt, sc)
+            if (set_, run.name) not in probes:
+                continue
+            d, m, _ = errors_against(extrapolated, probes[set_, run.name])
+            own = d if k == 0 else own
+            what = f"tolerance {scheme_parts(sc)[1]:g}" if k < 3 else sc
+            lines.append(f"  - {g} at {what} against the extrapolated solution: RMSE {d:.3f}, max {m:.3f} (its "
+                         "time error, estimated)")
     return lines, own
 
 

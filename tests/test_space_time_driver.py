@@ -409,12 +409,52 @@ def test_the_fixed_step_time_ladder_gives_the_order_and_each_controlled_runs_tim
     # an order far below BDF2's 2 (here 1): outside the asymptotic range, no extrapolation
     probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * (0.5 ** 2 - 0.75 / 2) * g}
     lines, e = st.time_ladder_lines(probes, 3, ref)
-    assert math.isnan(e) and "p = 1.00, below the scheme's 2" in lines[-1]
+    assert math.isnan(e) and "p = 1.00, below the scheme's 2" in lines[2]
     assert "L3 at 0.00625 − L3 at 0.05" in st.time_corrected(probes, 3, ref)[0]    # the tolerance halving
     # differences that do not shrink: no order, no estimate
     probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * 0.5 ** 2 * g + 0.4 * 0.75 * g}
     lines, e = st.time_ladder_lines(probes, 3, ref)
-    assert math.isnan(e) and "no observed order" in lines[-1]
+    assert math.isnan(e) and "no observed order" in lines[2]
+
+
+def test_the_refined_meshs_two_run_ladder_extrapolates_with_l3s_order_and_corrects_the_reference_first():
+    """Set3's time error on the refined mesh is not L3's (findings, seventeenth try): its own ladder
+    (Δt = 1, 0.5 s) has no order of its own, takes L3's, and is the one the reference is corrected by."""
+    ref = st.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2)
+    assert st.time_ladder_rungs(3) == ("L3", "refined") and st.time_ladder_rungs(1) == ("L3",)
+    fine = st.Run(3, "refined", 0.5, "bdf2+fp", 2)
+    assert [r.name for r in st.time_ladder(ref, "refined")] == ["refined_1_bdf2+fp_r2", fine.name]
+    assert fine in st.ladder([3]) and st.Run(1, "refined", 0.5, "bdf2+fp", 2) not in st.ladder([1])
+    assert st.extra_overrides(fine, ["time.end=6"]) == ["time.end=6", "solver.rtol=1e-9", "solver.stol=1e-9"]
+    t = np.linspace(0.0, 855.0, 400)
+    exact = 100 + 50 * np.sin(t / 60.0)
+    g, h = np.cos(t / 25.0), np.sin(t / 35.0)
+    probes = {(3, ref.name): {"time": t, "ldf_pct": exact + 0.02 * g}}
+    for dt in (1.0, 0.5, 0.25):                               # L3: 0.4·Δt²·g; refined: 0.2·Δt²·h, its own shape
+        probes[3, st.Run(3, "L3", dt, "bdf2+fp").name] = {"time": t, "ldf_pct": exact + 0.4 * dt ** 2 * g}
+    probes[3, "L3_1_bdf2@0.05+fp"] = {"time": t, "ldf_pct": exact + 0.04}
+    probes[3, "refined_1_bdf2@0.05+fp"] = {"time": t, "ldf_pct": exact + 0.03}
+    probes[3, "refined_1_bdf2@0.05,0.005+fp"] = {"time": t, "ldf_pct": exact - 0.01}
+    probes[3, "refined_1_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.2 * h}
+    lines, extrapolated, order = st.ladder_extrapolation(probes, 3, ref, "refined")
+    assert extrapolated is None and math.isnan(order) and "needs refined_0.5_bdf2+fp" in lines[0]
+    probes[3, "refined_0.5_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.05 * h}
+    lines, extrapolated, order = st.ladder_extrapolation(probes, 3, ref, "refined")
+    assert extrapolated is None and len(lines) == 1            # two runs and no order given: no extrapolation
+    lines, extrapolated, order = st.ladder_extrapolation(probes, 3, ref, "refined", 2.0)
+    assert order == 2.0 and "extrapolated with L3's, p = 2.00" in lines[1]
+    assert np.allclose(extrapolated["ldf_pct"], exact)
+    lines, e = st.time_ladder_lines(probes, 3, ref)
+    assert e == pytest.approx(0.03, abs=1e-9)                 # the refined mesh's own, not L3's 0.04
+    assert any("refined at tolerance 0.05 against the extrapolated solution: RMSE 0.030" in x for x in lines)
+    assert any("refined at bdf2@0.05,0.005+fp against the extrapolated solution: RMSE 0.010" in x for x in lines)
+    how, corrected = st.time_corrected(probes, 3, ref)
+    assert how.endswith("(the extrapolated fixed-step refined − refined at 0.05)")
+    assert np.allclose(corrected["ldf_pct"], exact + 0.02 * g - 0.03)
+    # L3's ladder outside the asymptotic range: no order to lend, so the refined one extrapolates neither
+    probes[3, "L3_0.25_bdf2+fp"] = {"time": t, "ldf_pct": exact + 0.4 * (0.5 ** 2 - 0.75 / 2) * g}
+    assert st.time_corrected(probes, 3, ref) is None          # nor has any rung both tolerances
+    assert math.isnan(st.time_ladder_lines(probes, 3, ref)[1])
 
 
 def test_the_report_says_how_much_the_field_estimates_change_depends_on_the_mesh():
@@ -451,7 +491,8 @@ def test_the_time_ladder_compares_each_pair_at_the_coarser_runs_step_times():
     for dt in (1.0, 0.5, 0.25):                               # each run at its own steps, a 0.4·Δt²·g error
         t = np.arange(0.0, 855.0 + 1e-9, dt)
         probes[1, st.Run(1, "L3", dt, "bdf2").name] = {"time": t, "ldf_pct": u(t) + 0.4 * dt ** 2 * g(t)}
-    lines, extrapolated = st.ladder_extrapolation(probes, 1, ref)
+    lines, extrapolated, order = st.ladder_extrapolation(probes, 1, ref)
+    assert order == pytest.approx(2.0, abs=0.01)
     t1 = np.arange(5.0, 855.0 + 1e-9, 1.0)
     assert f"RMSE {0.4 * 0.75 * np.sqrt(np.mean(g(t1) ** 2)):.3f}," in lines[0]
     assert "p = 2.00;" in lines[2]
