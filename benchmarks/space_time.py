@@ -638,6 +638,32 @@ def cheapest_within(rows: Sequence[Mapping], sets: Sequence[int] = SETS,
     return best, missing
 
 
+TIMING_SPREAD = 0.3     # wall times of runs timed in different sessions on the shared 2-core machine vary by ±30 %
+
+
+def defaults_against_cheapest(rows: Sequence[Mapping], best: Mapping | None, shipped=SHIPPED_RUN,
+                              sets: Sequence[int] = SETS) -> list[str]:
+    """What the shipped defaults' run (``shipped``: rung, Δt, scheme, ranks) costs against the cheapest
+    configuration within the target (``cheapest_within``'s ``best``): a difference within TIMING_SPREAD is
+    not resolved by runs timed in different sessions, so the defaults do not move on it. Empty without
+    ``best`` or without the defaults' run for every set."""
+    rung, dt, scheme, ranks = shipped
+    mine = [r for r in rows if (r["rung"], float(r["dt"]), r["scheme"], int(r["ranks"])) == (rung, float(dt), scheme, ranks)]
+    own, _ = cheapest_within(mine, sets, target=math.inf)
+    if best is None or own is None:
+        return []
+    name = Run(0, rung, dt, scheme, ranks).name
+    if (best["rung"], float(best["dt"]), best["scheme"]) == (rung, float(dt), scheme):
+        return [f"The shipped defaults (`scenarios/phalanx_set{{n}}.toml`, {name}) are this configuration."]
+    ratio = own["wall_time_s"] / best["wall_time_s"] - 1.0
+    verdict = (f"within the ±{TIMING_SPREAD:.0%} by which wall times of runs timed in different sessions vary on this "
+               "machine: not resolved without a side-by-side timing, so the defaults stay" if abs(ratio) <= TIMING_SPREAD
+               else f"beyond the ±{TIMING_SPREAD:.0%} spread of wall times between sessions: the defaults should move")
+    return [f"The shipped defaults (`scenarios/phalanx_set{{n}}.toml`, {name}): wall {own['wall_time_s']:.0f} s over the "
+            f"three sets ({ratio:+.1%}); RMSE " + ", ".join(f"Set{s} {v:.3f}" for s, v in own["rmse"].items())
+            + f". The difference is {verdict}."]
+
+
 # ---------------------------------------------------------------- files
 
 def read_probes(path: Path, quantities: Sequence[str] = ("time", *QUANTITIES)) -> dict[str, np.ndarray]:
@@ -1252,6 +1278,8 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
     elif best:
         out.append(f"{best['rung']}, Δt = {best['dt']:g} s, {best['scheme']}: wall {best['wall_time_s']:.0f} s over "
                    "the three sets; RMSE " + ", ".join(f"Set{s} {v:.3f}" for s, v in best["rmse"].items()))
+        against = defaults_against_cheapest([r for r in rows if r.get("status") == "completed"], best)
+        out += ["", *against] if against else []
     else:
         out.append("not determined: no configuration with all three sets' errors within 1 %-point yet"
                    + (f"; configurations lacking a set: {', '.join(incomplete[:40])}" if incomplete else ""))

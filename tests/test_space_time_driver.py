@@ -214,6 +214,16 @@ def test_cheapest_configuration_within_one_point_for_all_sets():
     faster = [dict(r, ranks=2, wall_time_s=60) for r in rows if r["rung"] == "L2"]
     assert st.cheapest_within(rows + faster)[0]["wall_time_s"] == 180      # the fastest rank count
     assert st.cheapest_within(rows[:3])[0] is None
+    # the shipped defaults against it: a difference within the between-session spread stays unresolved
+    shipped = ("L3", 1.0, "bdf2", 1)
+    line, = st.defaults_against_cheapest(rows, best, shipped)
+    assert "wall 1200 s over the three sets (+300.0%)" in line and "the defaults should move" in line
+    near = [dict(r, rung="L4", wall_time_s=110) for r in rows if r["rung"] == "L2"]
+    line, = st.defaults_against_cheapest(rows + near, best, ("L4", 1.0, "bdf2", 1))
+    assert "(+10.0%)" in line and "not resolved without a side-by-side timing, so the defaults stay" in line
+    assert "are this configuration" in st.defaults_against_cheapest(rows, best, ("L2", 1.0, "bdf2", 1))[0]
+    assert st.defaults_against_cheapest(rows, best, ("L9", 1.0, "bdf2", 1)) == []       # the defaults not run
+    assert st.defaults_against_cheapest(rows, None, shipped) == []
 
 
 def test_missing_runs_are_listed():
