@@ -638,6 +638,11 @@ def cheapest_within(rows: Sequence[Mapping], sets: Sequence[int] = SETS,
     return best, missing
 
 
+def rmse_per_set(config: Mapping) -> str:
+    """``cheapest_within``'s configuration's errors: "Set1 0.180, Set2 0.341, Set3 0.769"."""
+    return ", ".join(f"Set{s} {v:.3f}" for s, v in config["rmse"].items())
+
+
 TIMING_SPREAD = 0.3     # wall times of runs timed in different sessions on the shared 2-core machine vary by ±30 %
 
 
@@ -660,8 +665,7 @@ def defaults_against_cheapest(rows: Sequence[Mapping], best: Mapping | None, shi
                "machine: not resolved without a side-by-side timing, so the defaults stay" if abs(ratio) <= TIMING_SPREAD
                else f"beyond the ±{TIMING_SPREAD:.0%} spread of wall times between sessions: the defaults should move")
     return [f"The shipped defaults (`scenarios/phalanx_set{{n}}.toml`, {name}): wall {own['wall_time_s']:.0f} s over the "
-            f"three sets ({ratio:+.1%}); RMSE " + ", ".join(f"Set{s} {v:.3f}" for s, v in own["rmse"].items())
-            + f". The difference is {verdict}."]
+            f"three sets ({ratio:+.1%}); RMSE {rmse_per_set(own)}. The difference is {verdict}."]
 
 
 # ---------------------------------------------------------------- files
@@ -1277,7 +1281,7 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
         out.append("not determined while a reference is partial (" + ", ".join(f"Set{s}" for s in sorted(partial)) + ")")
     elif best:
         out.append(f"{best['rung']}, Δt = {best['dt']:g} s, {best['scheme']}: wall {best['wall_time_s']:.0f} s over "
-                   "the three sets; RMSE " + ", ".join(f"Set{s} {v:.3f}" for s, v in best["rmse"].items()))
+                   f"the three sets; RMSE {rmse_per_set(best)}")
         against = defaults_against_cheapest([r for r in rows if r.get("status") == "completed"], best)
         out += ["", *against] if against else []
     else:
