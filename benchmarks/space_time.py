@@ -1393,7 +1393,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
         if np.isfinite(change_space) and again:
             lines.append(criterion_line(s, "the time-corrected reference", change_space, again[-1][1], criterion))
         ladder_lines, time_error = time_ladder_lines(probes, s, ref)
-        lines += ladder_lines + both_estimates_lines(probes, s, ref)
+        lines += ladder_lines + both_estimates_lines(probes, s, ref) + fixed_step_lines(probes, s, ref)
         if np.isfinite(change_space) and np.isfinite(time_error):
             lines.append(criterion_line(s, "the reference (time part: its time error from the fixed-step ladder)",
                                         change_space, time_error, criterion))
@@ -1513,19 +1513,44 @@ def both_estimates_lines(probes: Mapping, set_: int, ref: Run) -> list[str]:
     if scheme_parts(ref.scheme)[1] is None:
         return []
     both = with_fields(ref.scheme, BOTH_FIELDS)
-    rungs, lines = [], []
-    for g in FIXED_POINT_RUNGS:
-        alone, held = (probes.get((set_, Run(set_, g, ref.dt, sc).name)) for sc in (ref.scheme, both))
-        if alone is None or held is None:
+    pairs = [(g, Run(set_, g, ref.dt, both), Run(set_, g, ref.dt, ref.scheme)) for g in FIXED_POINT_RUNGS]
+    return mesh_dependence_lines(probes, set_, pairs, f"in {both} against {{g}} in {ref.scheme} (the fields' "
+                                 "estimate held too)")
+
+
+def fixed_step_lines(probes: Mapping, set_: int, ref: Run) -> list[str]:
+    """On each time ladder's rung, its coarsest fixed-step run against the same rung in ``ref``'s
+    (adaptive) scheme, and how much that difference differs between the coarsest and the finest ladder:
+    where the time error did not depend on the mesh the two differences would be the same (the
+    time-corrected reference takes L3's time error as the reference's). One run a rung, so measurable
+    before the finer ladders have their second run. Empty for a fixed-step reference."""
+    if scheme_parts(ref.scheme)[1] is None:
+        return []
+    pairs = [(g, Run(set_, g, TIME_LADDERS[g][0], fixed_steps(ref.scheme)), Run(set_, g, ref.dt, ref.scheme))
+             for g in time_ladder_rungs(set_)]
+    return mesh_dependence_lines(probes, set_, pairs, f"at Δt = {{dt:g}} s ({fixed_steps(ref.scheme)}) against "
+                                 f"{{g}} in {ref.scheme}")
+
+
+def mesh_dependence_lines(probes: Mapping, set_: int, pairs: Sequence[tuple[str, Run, Run]], what: str) -> list[str]:
+    """For each (rung, run, base) of ``pairs`` that has both runs, run − base (``what`` says how they
+    differ; ``{g}`` and ``{dt}`` stand for the rung and the run's Δt), and, between the first and the last
+    such rung, how much that difference differs (RMSE, max; each run's base interpolated onto its
+    times, the coarser rung's difference onto the finer's): how much the time error depends on the mesh."""
+    lines, changes = [], []
+    for g, run, base in pairs:
+        a, b = probes.get((set_, run.name)), probes.get((set_, base.name))
+        if a is None or b is None:
             continue
-        rungs.append(g)
-        lines.append(f"- Set{set_}, time: {g} in {both} against {g} in {ref.scheme} (the fields' estimate held "
-                     f"too): RMSE {errors_against(alone, held)[0]:.3f} (measured)")
-    if len(rungs) >= 2:
-        coarse, fine = (scheme_change(probes, set_, g, ref.dt, both, ref.scheme) for g in (rungs[0], rungs[-1]))
+        t = np.asarray(a["time"])
+        changes.append((g, {"time": t, "ldf_pct": np.asarray(a["ldf_pct"]) - np.interp(t, b["time"], b["ldf_pct"])}))
+        lines.append(f"- Set{set_}, time: {g} " + what.format(g=g, dt=run.dt)
+                     + f": RMSE {errors_against(b, a)[0]:.3f} (measured)")
+    if len(changes) >= 2:
+        (ga, coarse), (gb, fine) = changes[0], changes[-1]
         d, m, _ = errors_against(fine, coarse)
-        lines.append(f"  - that change, {rungs[0]} against {rungs[-1]}: RMSE {d:.3f}, max {m:.3f} (how much the "
-                     "time error depends on the mesh)")
+        lines.append(f"  - that change, {ga} against {gb}: RMSE {d:.3f}, max {m:.3f} (how much the time error "
+                     "depends on the mesh)")
     return lines
 
 

@@ -485,6 +485,28 @@ def test_the_report_says_how_much_the_field_estimates_change_depends_on_the_mesh
     assert st.both_estimates_lines(probes, 3, st.Run(3, "L8", 1.0, "bdf2+fp")) == []   # fixed steps: none
 
 
+def test_the_report_compares_each_ladders_fixed_step_run_with_the_adaptive_run_on_its_rung():
+    """One fixed-step run a rung is enough to see whether the time error depends on the mesh."""
+    ref = st.Run(3, "L8", 1.0, "bdf2@0.05+fp")
+    t_fixed = np.arange(0.0, 856.0)                             # Δt = 1 s
+    t_adapt = np.linspace(0.0, 855.0, 331)                       # adaptive output times, off that grid
+    base = lambda t: 100.0 + 30.0 * np.sin(t / 40.0)            # noqa: E731
+    probes = {(3, "L3_1_bdf2@0.05+fp"): {"time": t_adapt, "ldf_pct": base(t_adapt)},
+              (3, "refined_1_bdf2@0.05+fp"): {"time": t_adapt, "ldf_pct": base(t_adapt) + 0.05},
+              (3, "L3_1_bdf2+fp"): {"time": t_fixed, "ldf_pct": base(t_fixed) + 0.3},
+              (3, "refined_1_bdf2+fp"): {"time": t_fixed, "ldf_pct": base(t_fixed) + 0.05 - 0.1}}
+    lines = st.fixed_step_lines(probes, 3, ref)
+    assert len(lines) == 3
+    assert lines[0].startswith("- Set3, time: L3 at Δt = 1 s (bdf2+fp) against L3 in bdf2@0.05+fp")
+    assert "RMSE 0.300" in lines[0] and "RMSE 0.100" in lines[1] and lines[1].startswith("- Set3, time: refined")
+    assert "L3 against refined: RMSE 0.400" in lines[2]          # +0.3 and −0.1: they differ by 0.4
+    set1 = {(1, name): pr for (_, name), pr in probes.items()}
+    assert len(st.fixed_step_lines(set1, 1, st.Run(1, "L8", 1.0, "bdf2@0.05+fp"))) == 1   # Set1's ladder: L3 alone
+    del probes[3, "refined_1_bdf2+fp"]                            # the refined run not completed: L3's alone
+    assert len(st.fixed_step_lines(probes, 3, ref)) == 1
+    assert st.fixed_step_lines(probes, 3, st.Run(3, "L8", 1.0, "bdf2+fp")) == []    # a fixed-step reference
+
+
 def test_the_time_ladder_compares_each_pair_at_the_coarser_runs_step_times():
     """Not on the reference's output times: interpolating a curved probe between 1 s samples errs by
     about Δt²/8·|u''| (0.7 here), an O(Δt²) error of its own on top of BDF2's."""
