@@ -937,11 +937,23 @@ def watched(cmd: Sequence[str], log_path: Path, deadline: float, stopper: Stoppe
 
 
 def estimates(runs: Sequence[Run], args) -> dict[Run, float]:
-    speeds = measured_speeds(recorded_stats(Path(args.results)))
+    stats = recorded_stats(Path(args.results))
     cells = ladder_cells()
     end = scenario_end(args.set or [])
-    return {r: steps_of(r.dt, end, done_until(r, Path(args.work)), r.scheme) * s_per_step(r.rung, r.ranks, speeds, cells)
-            + setup_s(cells.get(r.rung, DEFAULT_CELLS)) for r in runs}
+    return {r: steps_of(r.dt, end, done_until(r, Path(args.work)), r.scheme)
+            * s_per_step(r.rung, r.ranks, speeds_for(stats, r), cells) + setup_s(cells.get(r.rung, DEFAULT_CELLS))
+            for r in runs}
+
+
+def speeds_for(stats: Sequence[Mapping], run: Run) -> dict[tuple[str, int], float]:
+    """``measured_speeds`` for estimating ``run``: of the completed runs of its set with its geometry
+    (fixed point or lagged) where there are any of a (rung, ranks), else of all. A step's cost depends
+    on both: on the refined mesh, 2 ranks, 3.2–4.0 s a step lagged and 6.2–9.0 s with the fixed point,
+    Set3 the dearest; the median over all of them put Set3's fixed-step Δt = 1 s run at 1.48 h, and
+    it took 2.1 h."""
+    fp = fixed_point(run.scheme)[1]
+    like = [s for s in stats if s.get("set") == run.set and fixed_point(str(s.get("scheme", "")))[1] == fp]
+    return {**measured_speeds(stats), **measured_speeds(like)}
 
 
 def scenario_end(extra: Sequence[str]) -> float:

@@ -126,6 +126,20 @@ def test_cost_estimate_scales_from_the_nearest_smaller_measured_rung():
     assert st.steps_of(0.25, 855.0) == 3420 and st.steps_of(4.0, 855.0, 800.0) == 14
 
 
+def test_a_runs_cost_estimate_prefers_the_runs_of_its_set_with_its_geometry():
+    def rec(set_, scheme, loop_s, rung="refined"):
+        return {"status": "completed", "set": set_, "rung": rung, "ranks": 2, "scheme": scheme, "steps": 1,
+                "loop_s": loop_s, "wall_time_s": loop_s + 30.0}
+    stats = [rec(1, "backward_euler", 3.2), rec(3, "backward_euler", 3.9), rec(1, "bdf2@0.05+fp", 6.4),
+             rec(3, "bdf2@0.05+fp", 8.7), rec(3, "bdf2@0.05,0.005+fp", 8.7), rec(1, "bdf2@0.05+fp", 2.0, "L3")]
+    assert st.measured_speeds(stats)["refined", 2] == pytest.approx(6.4)        # the median over all of them
+    assert st.speeds_for(stats, st.Run(3, "refined", 0.5, "bdf2+fp", 2))["refined", 2] == pytest.approx(8.7)
+    assert st.speeds_for(stats, st.Run(3, "refined", 1.0, "backward_euler", 2))["refined", 2] == pytest.approx(3.9)
+    lone = st.speeds_for(stats, st.Run(2, "refined", 1.0, "bdf2+fp", 2))    # none of Set2: all of them
+    assert lone == st.measured_speeds(stats)
+    assert st.speeds_for(stats, st.Run(3, "L3", 1.0, "bdf2+fp", 2))["L3", 2] == pytest.approx(2.0)   # other sets'
+
+
 def test_budget_runs_what_fits_and_optionally_starts_the_last_one():
     assert st.budget_decision(50, 60, partial=False) == "run"
     assert st.budget_decision(70, 60, partial=False) == "stop"
