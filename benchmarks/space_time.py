@@ -1084,8 +1084,12 @@ def scheme_change(probes: Mapping, set_: int, rung: str, dt: float, scheme: str,
                   times=None) -> dict[str, np.ndarray]:
     """ldf_pct of ``rung`` in ``scheme`` minus in ``base``, both linearly interpolated onto ``times``
     (default: the first's output times)."""
-    f = probes[set_, Run(set_, rung, dt, scheme).name]
-    c = probes[set_, Run(set_, rung, dt, base).name]
+    return probe_difference(probes[set_, Run(set_, rung, dt, scheme).name], probes[set_, Run(set_, rung, dt, base).name],
+                            times)
+
+
+def probe_difference(f: Mapping, c: Mapping, times=None) -> dict[str, np.ndarray]:
+    """ldf_pct of ``f`` minus of ``c``, both linearly interpolated onto ``times`` (default: ``f``'s)."""
     t = np.asarray(f["time"] if times is None else times)
     return {"time": t, "ldf_pct": np.interp(t, f["time"], f["ldf_pct"]) - np.interp(t, c["time"], c["ldf_pct"])}
 
@@ -1554,8 +1558,7 @@ def mesh_dependence_lines(probes: Mapping, set_: int, pairs: Sequence[tuple[str,
         a, b = probes.get((set_, run.name)), probes.get((set_, base.name))
         if a is None or b is None:
             continue
-        t = np.asarray(a["time"])
-        changes.append((g, {"time": t, "ldf_pct": np.asarray(a["ldf_pct"]) - np.interp(t, b["time"], b["ldf_pct"])}))
+        changes.append((g, probe_difference(a, b)))
         lines.append(f"- Set{set_}, time: {g} " + what.format(g=g, dt=run.dt)
                      + f": RMSE {errors_against(b, a)[0]:.3f} (measured)")
     if len(changes) >= 2:
