@@ -1643,6 +1643,27 @@ def published_runs(rows: Sequence[dict]) -> list[dict]:
     return [r for r in rows if (r["rung"], r["dt"], r["scheme"]) == PUBLISHED_RUN]
 
 
+def plot_groups(runs: Sequence[dict]) -> dict[tuple[str, str, str, bool], list[dict]]:
+    """The plot's point groups, (label, marker, colour, filled) → runs: fixed steps by scheme and Δt
+    (backward Euler, BDF2 and their geometry-fixed-point variants), probe-controlled ones by scheme.
+    Every run is in exactly one group."""
+    groups: dict[tuple[str, str, str, bool], list[dict]] = {}
+    colours = dict(zip(DTS, ("C0", "C1", "C2", "C3", "C4")))
+    controlled = sorted({r["scheme"] for r in runs if scheme_parts(r["scheme"])[1] is not None})
+    # the controlled schemes' colours are not the Δt colours of the fixed steps
+    palette = {s: f"C{5 + i % 5}" for i, s in enumerate(controlled)}
+    for r in runs:
+        if r["scheme"] in palette:
+            key = (f"{r['scheme']} (probe-controlled Δt)", "^", palette[r["scheme"]], True)
+        else:
+            marker = "o" if scheme_parts(r["scheme"])[0] == "backward_euler" else "s"
+            fixed_point = r["scheme"] != scheme_parts(r["scheme"])[0]
+            key = (f"Δt {r['dt']:g} s, {r['scheme']}", "D" if fixed_point else marker,
+                   colours.get(r["dt"], "k"), r["scheme"] != "bdf2")
+        groups.setdefault(key, []).append(r)
+    return dict(sorted(groups.items(), key=lambda kv: kv[0][0]))
+
+
 def plot_set(rows: Sequence[dict], set_: int, path: Path) -> None:
     import matplotlib
 
@@ -1652,20 +1673,12 @@ def plot_set(rows: Sequence[dict], set_: int, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7.5, 5))
     mine = [r for r in rows if r["set"] == set_ and r.get("status") == "completed" and np.isfinite(r["rmse"])
             and not r["is_reference"]]
-    for scheme, marker in zip(SCHEMES, "os"):
-        for dt, colour in zip(DTS, ("C0", "C1", "C2", "C3", "C4")):
-            pts = [r for r in mine if r["scheme"] == scheme and r["dt"] == dt]
-            if pts:
-                ax.loglog([r["wall_time_s"] for r in pts], [max(r["rmse"], 1e-3) for r in pts], marker,
-                          color=colour, mfc="none" if scheme == "bdf2" else colour, label=f"Δt {dt:g} s, {scheme}")
+    for (label, marker, colour, filled), pts in plot_groups(mine).items():
+        ax.loglog([r["wall_time_s"] for r in pts], [max(r["rmse"], 1e-3) for r in pts], marker,
+                  color=colour, mfc=colour if filled else "none", label=label)
     for r in mine:
         ax.annotate(r["rung"], (r["wall_time_s"], max(r["rmse"], 1e-3)), fontsize=6, xytext=(2, 2),
                     textcoords="offset points")
-    adaptive = [r for r in mine if scheme_parts(r["scheme"])[1] is not None]
-    for scheme in sorted({r["scheme"] for r in adaptive}):
-        pts = [r for r in adaptive if r["scheme"] == scheme]
-        ax.loglog([r["wall_time_s"] for r in pts], [max(r["rmse"], 1e-3) for r in pts], "^",
-                  label=f"{scheme} (probe-controlled Δt)")
     front = pareto_front([(r["wall_time_s"], max(r["rmse"], 1e-3)) for r in mine])
     if front:
         ax.step(*zip(*front), where="post", color="grey", lw=0.8, label="Pareto front")

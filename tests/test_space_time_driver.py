@@ -308,6 +308,21 @@ def test_pareto_front():
     assert st.pareto_front(pts) == [(1.0, 3.0), (5.0, 2.0), (10.0, 1.0), (30.0, 0.1)]
 
 
+def test_the_plot_shows_every_run_once_fixed_point_and_controlled_runs_included():
+    schemes = [("bdf2", 1.0), ("backward_euler", 1.0), ("bdf2+fp", 1.0), ("bdf2+fp", 0.5),
+               ("bdf2@0.05+fp", 1.0), ("bdf2@0.05,0.005+fp", 1.0), ("bdf2@0.05", 1.0)]
+    runs = [{"scheme": s, "dt": dt, "name": f"{s}_{dt}"} for s, dt in schemes]
+    groups = st.plot_groups(runs)
+    shown = [r["name"] for pts in groups.values() for r in pts]
+    assert sorted(shown) == sorted(r["name"] for r in runs)
+    by_name = {r["name"]: key for key, pts in groups.items() for r in pts}
+    assert by_name["bdf2+fp_1.0"][1] == "D" and by_name["bdf2+fp_1.0"] != by_name["bdf2+fp_0.5"]
+    assert by_name["bdf2@0.05+fp_1.0"][1] == "^" and by_name["bdf2@0.05_1.0"] != by_name["bdf2@0.05+fp_1.0"]
+    assert by_name["bdf2_1.0"][1:] == ("s", "C2", False) and by_name["backward_euler_1.0"][1] == "o"
+    fixed_colours = {key[2] for key in groups if key[1] != "^"}
+    assert not fixed_colours & {key[2] for key in groups if key[1] == "^"}
+
+
 def test_the_published_configuration_is_found_at_any_rank_count():
     # the ladder runs the study's configuration on 2 ranks; the plot's star once looked for 1 rank only
     rows = [dict(rung=g, dt=d, scheme=sc, ranks=r) for g, d, sc, r in
