@@ -615,9 +615,10 @@ def study_rmse(ref: Mapping[str, np.ndarray], run: Mapping[str, np.ndarray], qua
 
 
 def cheapest_within(rows: Sequence[Mapping], sets: Sequence[int] = SETS,
-                    target: float = TARGET_RMSE) -> tuple[dict | None, list[str]]:
+                    target: float = TARGET_RMSE, key: str = "rmse") -> tuple[dict | None, list[str]]:
     """The configuration (rung, dt, scheme; its fastest rank count) with RMSE ≤ target for every set
-    and the smallest total wall time over the sets; and the configurations that lack a set's result."""
+    and the smallest total wall time over the sets; and the configurations that lack a set's result.
+    ``key``: the rows' error to hold, "rmse" (against the reference) or "rmse_time_corrected"."""
     by: dict[tuple, dict[int, Mapping]] = {}
     for r in rows:
         if r.get("is_reference"):
@@ -626,15 +627,15 @@ def cheapest_within(rows: Sequence[Mapping], sets: Sequence[int] = SETS,
         if r["set"] not in per or r["wall_time_s"] < per[r["set"]]["wall_time_s"]:
             per[r["set"]] = r
     best, missing = None, []
-    for key, per in sorted(by.items()):
-        if any(s not in per or not np.isfinite(per[s].get("rmse", math.nan)) for s in sets):
-            missing.append("{}_{:g}_{}".format(*key))
+    for config, per in sorted(by.items()):
+        if any(s not in per or not np.isfinite(per[s].get(key, math.nan)) for s in sets):
+            missing.append("{}_{:g}_{}".format(*config))
             continue
-        if all(per[s]["rmse"] <= target for s in sets):
+        if all(per[s][key] <= target for s in sets):
             wall = sum(per[s]["wall_time_s"] for s in sets)
             if best is None or wall < best["wall_time_s"]:
-                best = {"rung": key[0], "dt": key[1], "scheme": key[2], "wall_time_s": wall,
-                        "rmse": {s: per[s]["rmse"] for s in sets}}
+                best = {"rung": config[0], "dt": config[1], "scheme": config[2], "wall_time_s": wall,
+                        "rmse": {s: per[s][key] for s in sets}}
     return best, missing
 
 
@@ -647,14 +648,14 @@ TIMING_SPREAD = 0.3     # wall times of runs timed in different sessions on the 
 
 
 def defaults_against_cheapest(rows: Sequence[Mapping], best: Mapping | None, shipped=SHIPPED_RUN,
-                              sets: Sequence[int] = SETS) -> list[str]:
+                              sets: Sequence[int] = SETS, key: str = "rmse") -> list[str]:
     """What the shipped defaults' run (``shipped``: rung, Δt, scheme, ranks) costs against the cheapest
     configuration within the target (``cheapest_within``'s ``best``): a difference within TIMING_SPREAD is
     not resolved by runs timed in different sessions, so the defaults do not move on it. Empty without
     ``best`` or without the defaults' run for every set."""
     rung, dt, scheme, ranks = shipped
     mine = [r for r in rows if (r["rung"], float(r["dt"]), r["scheme"], int(r["ranks"])) == (rung, float(dt), scheme, ranks)]
-    own, _ = cheapest_within(mine, sets, target=math.inf)
+    own, _ = cheapest_within(mine, sets, target=math.inf, key=key)
     if best is None or own is None:
         return []
     name = Run(0, rung, dt, scheme, ranks).name
@@ -666,6 +667,24 @@ def defaults_against_cheapest(rows: Sequence[Mapping], best: Mapping | None, shi
                else f"beyond the ±{TIMING_SPREAD:.0%} spread of wall times between sessions: the defaults should move")
     return [f"The shipped defaults (`scenarios/phalanx_set{{n}}.toml`, {name}): wall {own['wall_time_s']:.0f} s over the "
             f"three sets ({ratio:+.1%}); RMSE {rmse_per_set(own)}. The difference is {verdict}."]
+
+
+def corrected_cheapest_lines(rows: Sequence[Mapping], sets: Sequence[int] = SETS) -> list[str]:
+    """The cheapest configuration within the target against the time-corrected references (the
+    reference plus its estimated time error: the best estimate of the converged solution there is),
+    and the shipped defaults against it; empty where a set has no time-corrected reference."""
+    key = "rmse_time_corrected"
+    if not all(any(r["set"] == s and np.isfinite(r.get(key, math.nan)) for r in rows) for s in sets):
+        return []
+    best, _ = cheapest_within(rows, sets, key=key)
+    if best is None:
+        return ["Against the time-corrected references: no configuration has all three sets' errors "
+                "within 1 %-point yet."]
+    lines = [f"Against the time-corrected references (their column in the ladder tables): {best['rung']}, "
+             f"Δt = {best['dt']:g} s, {best['scheme']}: wall {best['wall_time_s']:.0f} s over the three sets; "
+             f"RMSE {rmse_per_set(best)}. The correction is an estimate (see 'Reference convergence')."]
+    against = defaults_against_cheapest(rows, best, key=key)
+    return lines + (["", *against] if against else [])
 
 
 # ---------------------------------------------------------------- files
@@ -1296,13 +1315,16 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
     if partial:
         out.append("not determined while a reference is partial (" + ", ".join(f"Set{s}" for s in sorted(partial)) + ")")
     elif best:
-        out.append(f"{best['rung']}, Δt = {best['dt']:g} s, {best['scheme']}: wall {best['wall_time_s']:.0f} s over "
+        out.append(f"Against the references: {best['rung']}, Δt = {best['dt']:g} s, {best['scheme']}: wall "
+                   f"{best['wall_time_s']:.0f} s over "
                    f"the three sets; RMSE {rmse_per_set(best)}")
         against = defaults_against_cheapest([r for r in rows if r.get("status") == "completed"], best)
         out += ["", *against] if against else []
     else:
         out.append("not determined: no configuration with all three sets' errors within 1 %-point yet"
                    + (f"; configurations lacking a set: {', '.join(incomplete[:40])}" if incomplete else ""))
+    if not partial:
+        out += ["", *corrected_cheapest_lines([r for r in rows if r.get("status") == "completed"])]
     out += ["", "## The shipped configurations", ""] + shipped_md(rows)
     out += ["", "## Missing runs", ""]
     out.append(f"{len(missing)} planned runs without results" + (":" if missing else "."))
@@ -1409,7 +1431,8 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
         if np.isfinite(change_space) and again:
             lines.append(criterion_line(s, "the time-corrected reference", change_space, again[-1][1], criterion))
         ladder_lines, time_error = time_ladder_lines(probes, s, ref)
-        lines += ladder_lines + both_estimates_lines(probes, s, ref) + fixed_step_lines(probes, s, ref)
+        lines += (ladder_lines + both_estimates_lines(probes, s, ref) + fixed_step_lines(probes, s, ref)
+                  + fixed_step_halving_lines(probes, s, ref))
         if np.isfinite(change_space) and np.isfinite(time_error):
             lines.append(criterion_line(s, "the reference (time part: its time error from the fixed-step ladder)",
                                         change_space, time_error, criterion))
@@ -1546,6 +1569,30 @@ def fixed_step_lines(probes: Mapping, set_: int, ref: Run) -> list[str]:
              for g in time_ladder_rungs(set_)]
     return mesh_dependence_lines(probes, set_, pairs, f"at Δt = {{dt:g}} s ({fixed_steps(ref.scheme)}) against "
                                  f"{{g}} in {ref.scheme}")
+
+
+def fixed_step_halving_lines(probes: Mapping, set_: int, ref: Run) -> list[str]:
+    """How much the change that halving the fixed step makes (each ladder's first Δt against its second;
+    the ladder's own lines give each change) differs between the coarsest and the finest time ladder
+    that has both runs: the fixed-step time error's dependence on the mesh, with no step control in it
+    (``fixed_step_lines`` has it in). At the coarser runs' step times, which the finer runs have too.
+    Empty where fewer than two ladders have both runs."""
+    fixed = fixed_steps(ref.scheme)
+    changes = []
+    for g in time_ladder_rungs(set_):
+        if len(TIME_LADDERS[g]) < 2:
+            continue
+        dt, half = TIME_LADDERS[g][:2]
+        a, b = (probes.get((set_, Run(set_, g, d, fixed).name)) for d in (dt, half))
+        if a is not None and b is not None:
+            changes.append((g, dt, half, probe_difference(a, b, times=a["time"])))
+    if len(changes) < 2:
+        return []
+    (ga, dt, half, coarse), (gb, dt_b, half_b, fine) = changes[0], changes[-1]
+    d, m, _ = errors_against(fine, coarse)
+    return [f"- Set{set_}, time (fixed steps): the change from Δt = {dt:g} to {half:g} s on {ga} against the one from "
+            f"{dt_b:g} to {half_b:g} s on {gb} ({fixed}): RMSE {d:.3f}, max {m:.3f} (how much the fixed-step time "
+            "error depends on the mesh)"]
 
 
 def mesh_dependence_lines(probes: Mapping, set_: int, pairs: Sequence[tuple[str, Run, Run]], what: str) -> list[str]:

@@ -240,6 +240,28 @@ def test_cheapest_configuration_within_one_point_for_all_sets():
     assert st.defaults_against_cheapest(rows, None, shipped) == []
 
 
+def test_the_cheapest_configuration_against_the_time_corrected_references_is_found_too():
+    rows = []
+    for s in (1, 2, 3):
+        rows += [{"set": s, "rung": "L5", "dt": 1.0, "scheme": "bdf2", "ranks": 2, "wall_time_s": 100,
+                  "rmse": 0.8, "rmse_time_corrected": 1.1 if s == 3 else 0.5},
+                 {"set": s, "rung": "refined", "dt": 1.0, "scheme": "bdf2", "ranks": 2, "wall_time_s": 105,
+                  "rmse": 0.6, "rmse_time_corrected": 0.9}]
+    assert st.cheapest_within(rows)[0]["rung"] == "L5"
+    best, _ = st.cheapest_within(rows, key="rmse_time_corrected")
+    assert best["rung"] == "refined" and best["rmse"] == {1: 0.9, 2: 0.9, 3: 0.9}
+    lines = st.corrected_cheapest_lines(rows)
+    assert "refined, Δt = 1 s, bdf2: wall 315 s" in lines[0] and "Set3 0.900" in lines[0]
+    assert len(lines) == 1                                                     # the defaults not run
+    rung, dt, scheme, ranks = st.SHIPPED_RUN
+    shipped = [dict(r, rung=rung, dt=dt, scheme=scheme, ranks=ranks) for r in rows if r["rung"] == "refined"]
+    lines = st.corrected_cheapest_lines([r for r in rows if r["rung"] != "refined"] + shipped)
+    assert f"{rung}, Δt = {dt:g} s, {scheme}" in lines[0] and "are this configuration" in lines[-1]
+    assert st.corrected_cheapest_lines([dict(r, rmse_time_corrected=5.0) for r in rows]) == [
+        "Against the time-corrected references: no configuration has all three sets' errors within 1 %-point yet."]
+    assert st.corrected_cheapest_lines([r for r in rows if r["set"] != 2]) == []   # a set without the correction
+
+
 def test_missing_runs_are_listed():
     expected = st.plan(sets=[1], rungs=[0], dts=[1], schemes=["bdf2"], ref_level=0, ref_dt=1, ref_scheme="bdf2")
     failed_run = {"set": 1, "rung": "L0", "dt": 1.0, "scheme": "bdf2", "name": "L0_1_bdf2", "status": "failed"}
@@ -534,6 +556,25 @@ def test_the_report_compares_each_ladders_fixed_step_run_with_the_adaptive_run_o
     del probes[3, "refined_1_bdf2+fp"]                            # the refined run not completed: L3's alone
     assert len(st.fixed_step_lines(probes, 3, ref)) == 1
     assert st.fixed_step_lines(probes, 3, st.Run(3, "L8", 1.0, "bdf2+fp")) == []    # a fixed-step reference
+
+
+def test_the_report_compares_the_fixed_step_halving_between_the_ladders():
+    """With no step control in it: how much halving the fixed step changes each ladder's rung."""
+    ref = st.Run(3, "L8", 1.0, "bdf2@0.05+fp")
+    t1, t05 = np.arange(0.0, 856.0), np.arange(0.0, 855.25, 0.5)
+    base = lambda t: 100.0 + 30.0 * np.sin(t / 40.0)            # noqa: E731
+    probes = {(3, "L3_1_bdf2+fp"): {"time": t1, "ldf_pct": base(t1) + 0.2},
+              (3, "L3_0.5_bdf2+fp"): {"time": t05, "ldf_pct": base(t05) + 0.05},
+              (3, "refined_1_bdf2+fp"): {"time": t1, "ldf_pct": base(t1) - 0.1},
+              (3, "refined_0.5_bdf2+fp"): {"time": t05, "ldf_pct": base(t05)}}
+    line, = st.fixed_step_halving_lines(probes, 3, ref)
+    assert line.startswith("- Set3, time (fixed steps): the change from Δt = 1 to 0.5 s on L3 against the one from "
+                           "1 to 0.5 s on refined (bdf2+fp)")
+    assert "RMSE 0.250, max 0.250" in line                     # +0.15 and −0.1: they differ by 0.25
+    set1 = {(1, name): pr for (_, name), pr in probes.items()}
+    assert st.fixed_step_halving_lines(set1, 1, st.Run(1, "L8", 1.0, "bdf2@0.05+fp")) == []   # Set1: L3's alone
+    del probes[3, "refined_0.5_bdf2+fp"]
+    assert st.fixed_step_halving_lines(probes, 3, ref) == []
 
 
 def test_the_time_ladder_compares_each_pair_at_the_coarser_runs_step_times():
