@@ -1312,19 +1312,19 @@ def report_md(rows, tables, refs, best, incomplete, missing, failed, partial, co
             "125k (L7) meshes. RMSE: the plain sqrt(mean e²).", ""]
     out += mesh_md(tables) if tables else ["no runs for it yet", ""]
     out += ["## Cheapest configuration with ≤ 1 %-point RMSE for all three sets", ""]
+    completed = [r for r in rows if r.get("status") == "completed"]
     if partial:
         out.append("not determined while a reference is partial (" + ", ".join(f"Set{s}" for s in sorted(partial)) + ")")
     elif best:
         out.append(f"Against the references: {best['rung']}, Δt = {best['dt']:g} s, {best['scheme']}: wall "
-                   f"{best['wall_time_s']:.0f} s over "
-                   f"the three sets; RMSE {rmse_per_set(best)}")
-        against = defaults_against_cheapest([r for r in rows if r.get("status") == "completed"], best)
+                   f"{best['wall_time_s']:.0f} s over the three sets; RMSE {rmse_per_set(best)}")
+        against = defaults_against_cheapest(completed, best)
         out += ["", *against] if against else []
     else:
         out.append("not determined: no configuration with all three sets' errors within 1 %-point yet"
                    + (f"; configurations lacking a set: {', '.join(incomplete[:40])}" if incomplete else ""))
     if not partial:
-        out += ["", *corrected_cheapest_lines([r for r in rows if r.get("status") == "completed"])]
+        out += ["", *corrected_cheapest_lines(completed)]
     out += ["", "## The shipped configurations", ""] + shipped_md(rows)
     out += ["", "## Missing runs", ""]
     out.append(f"{len(missing)} planned runs without results" + (":" if missing else "."))
