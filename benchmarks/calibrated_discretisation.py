@@ -33,7 +33,7 @@ steps), so that a refit can be run where the error is bought cheapest. Fields an
 are off (``OUTPUT_OFF``). Each run is a ``poroframe run`` subprocess in ``WORK/<config>``
 (default /tmp/poroframe-calibrated-discretisation); an interrupted one (a good checkpoint, no
 completed run.json) continues with ``poroframe run --resume``; at the end of ``--budget-minutes`` the
-running one is stopped after its step, checkpointed (SIGUSR1, as benchmarks/space_time.py), and
+running one is stopped after its step, checkpointed (SIGUSR1, as benchmarks/space_time/execute.py), and
 the driver exits 3. A completed run's probes (``KEPT``) and statistics are copied to
 ``RESULTS/<config>.csv`` and ``.json`` (default benchmarks/results/calibrated_discretisation/); the
 report reads those only and writes ``calibrated_discretisation.md`` beside them.
@@ -52,8 +52,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from benchmarks.space_time import (Stopper, _json, _on_ranks, append_segment, errors_against, read_probes,
-                                   resume_command, segment_log, segment_totals, watched, write_probes)
+from benchmarks.space_time.execute import Stopper, on_ranks, resume_command, watched
+from benchmarks.space_time.metrics import errors_against
+from benchmarks.space_time.store import (append_segment, read_json, read_probes, segment_log, segment_totals,
+                                         write_probes)
 from poroframe.checkpoint_format import Found, newest_good
 from poroframe.core import scenario as sc
 
@@ -174,11 +176,11 @@ def overrides_of(config: Config) -> list[str]:
 def state_of(config: Config, work: Path, results: Path) -> str:
     """``done`` (in RESULTS), ``failed`` (recorded so), ``collect`` (completed in WORK),
     ``resume`` (a good checkpoint), ``new``."""
-    recorded = _json(results / f"{config.name}.json")
+    recorded = read_json(results / f"{config.name}.json")
     if recorded is not None:
         return "done" if recorded.get("status") == "completed" else "failed"
     d = work / config.name
-    if (_json(d / "run.json") or {}).get("status") == "completed":
+    if (read_json(d / "run.json") or {}).get("status") == "completed":
         return "collect"
     return "resume" if isinstance(newest_good(d), Found) else "new"
 
@@ -189,7 +191,7 @@ def command(config: Config, d: Path, resume: bool) -> list[str]:
     cmd = [sys.executable, "-m", "poroframe.cli", "run", str(SCENARIO), "--quiet", "--overwrite", "--out", str(d)]
     for s in overrides_of(config):
         cmd += ["--set", s]
-    return _on_ranks(cmd, config.ranks)
+    return on_ranks(cmd, config.ranks)
 
 
 def execute(config: Config, work: Path, resume: bool, deadline: float, stopper: Stopper, grace_s: float) -> int:
@@ -200,14 +202,14 @@ def execute(config: Config, work: Path, resume: bool, deadline: float, stopper: 
     t0 = _time.monotonic()
     rc = watched(cmd, work / f"{config.name}.driver.log", deadline, stopper, grace_s)
     if d.exists():
-        append_segment(d, _json(d / "run.json") or {}, _time.monotonic() - t0, rc)
+        append_segment(d, read_json(d / "run.json") or {}, _time.monotonic() - t0, rc)
     return rc
 
 
 def collect(config: Config, work: Path, results: Path) -> dict:
     """Copy a finished run's probes (``KEPT``) and statistics to RESULTS."""
     d = work / config.name
-    info = _json(d / "run.json") or {"status": "failed", "message": "no run.json"}
+    info = read_json(d / "run.json") or {"status": "failed", "message": "no run.json"}
     s = info.get("statistics", {})
     record = {"config": config.name, "what": config.what, "ranks": config.ranks, "overrides": overrides_of(config),
               "status": info.get("status"), "message": (info.get("message") or "")[:300],
@@ -283,7 +285,7 @@ def rows_of(results: Path) -> list[dict]:
     finest = probes.get(reference)
     rows = []
     for c in CONFIGS:
-        record = _json(results / f"{c.name}.json")
+        record = read_json(results / f"{c.name}.json")
         if record is None:
             continue
         row = dict(record, reference=reference)

@@ -1,6 +1,6 @@
 """The geometry each phalanx mesh represents (issue 18): the volume of the tissue and of the LDF
 region and the areas of the loaded probe surface and of the bone, integrated on each mesh rung of
-the space-time ladder (benchmarks/space_time.py's rung names) and on the published meshes.
+the space-time ladder (benchmarks/space_time/runs.py's rung names) and on the published meshes.
 
     bin/fenicsx python3 -m benchmarks.mesh_geometry [--rungs shipped L0 ... L6 coarse refined]
 
@@ -23,7 +23,7 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
-from benchmarks import space_time as st
+from benchmarks.space_time import runs as st
 from poroframe.core import scenario as sc
 from poroframe.core.plugin import load_registry
 

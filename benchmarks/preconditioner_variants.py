@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from benchmarks.space_time import resume_command
+from benchmarks.space_time.execute import resume_command
 from poroframe.checkpoint_format import newest_good
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -114,40 +114,40 @@ def test_space_time_toy_interrupted_and_resumed(tmp_path):
 
     import numpy as np
 
-    from benchmarks import space_time as st
+    from benchmarks.space_time import cli, runs, store
 
     dirs = ["--work", str(tmp_path / "work"), "--results", str(tmp_path / "results")]
     cmd = [sys.executable, "-m", "benchmarks.space_time", "run", *SPACE_TIME_TOY, *dirs]
-    driver = subprocess.Popen(cmd, cwd=st.ROOT)
+    driver = subprocess.Popen(cmd, cwd=runs.ROOT)
     steps = tmp_path / "work" / "set1" / "L0_1_backward_euler" / "steps.csv"
     while driver.poll() is None and not (steps.exists() and len(steps.read_text().splitlines()) >= 4):
         time.sleep(0.1)
     driver.send_signal(signal.SIGTERM)
     assert driver.wait(timeout=300) == 3                        # runs left to do
-    interrupted = st.Run(1, "L0", 1.0, "backward_euler")
-    assert st.state_of(interrupted, tmp_path / "work", tmp_path / "results") == "resume"
-    assert st.main(["run", *SPACE_TIME_TOY, *dirs]) == 0
-    rec = json.loads(st.result_paths(tmp_path / "results", interrupted)[1].read_text())
+    interrupted = runs.Run(1, "L0", 1.0, "backward_euler")
+    assert store.state_of(interrupted, tmp_path / "work", tmp_path / "results") == "resume"
+    assert cli.main(["run", *SPACE_TIME_TOY, *dirs]) == 0
+    rec = json.loads(store.result_paths(tmp_path / "results", interrupted)[1].read_text())
     assert rec["status"] == "completed" and rec["segments"] == 2
-    assert st.main(["run", "--grid", "--sets", "1", "--levels", "0", "--dt", "1", "--schemes", "backward_euler",
+    assert cli.main(["run", "--grid", "--sets", "1", "--levels", "0", "--dt", "1", "--schemes", "backward_euler",
                     "--ref-level", "0", "--ref-dt", "1", "--ref-scheme", "bdf2", "--set", "time.end=6", "--work", str(tmp_path / "w2"),
                     "--results", str(tmp_path / "r2")]) == 0
-    resumed = st.read_probes(st.result_paths(tmp_path / "results", interrupted)[0])
-    straight = st.read_probes(st.result_paths(tmp_path / "r2", interrupted)[0])
+    resumed = store.read_probes(store.result_paths(tmp_path / "results", interrupted)[0])
+    straight = store.read_probes(store.result_paths(tmp_path / "r2", interrupted)[0])
     assert np.allclose(resumed["ldf"], straight["ldf"], rtol=1e-8, atol=0)
-    out = st.main(["report", *SPACE_TIME_TOY, *dirs, "--out", str(tmp_path / "report")])
+    out = cli.main(["report", *SPACE_TIME_TOY, *dirs, "--out", str(tmp_path / "report")])
     assert out["missing"] == [] and len(out["rows"]) == 8
     assert all(np.isfinite(r["rmse"]) for r in out["rows"])
     assert (tmp_path / "report" / "space_time_set1.png").exists()
 
 
 def _space_time_report():
-    from benchmarks import space_time as st
+    from benchmarks.space_time import cli, store
 
-    if not any(st.RESULTS.glob("set*/*.json")):
+    if not any(store.RESULTS.glob("set*/*.json")):
         pytest.skip("no space-time results committed yet: run python3 -m benchmarks.space_time run")
-    out = st.main(["report"])
-    return out, (st.RESULTS.parent / "space_time.md").read_text()
+    out = cli.main(["report"])
+    return out, (store.RESULTS.parent / "space_time.md").read_text()
 
 
 def test_space_time_report():
