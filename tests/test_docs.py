@@ -80,7 +80,7 @@ def poroframe_commands():
             argv = argv[len(env):]
             if argv[:1] == ["bin/fenicsx"]:
                 argv = argv[1:]
-            if argv[:1] in (["poroframe"], ["make"]) or argv[:3] == ["python3", "-m", "benchmarks"][:3] \
+            if argv[:1] in (["poroframe"], ["make"]) or argv[:2] == ["python3", "-m"] \
                     and len(argv) > 2 and argv[2].startswith("benchmarks."):
                 cases.append((page.relative_to(ROOT), tuple(env), tuple(argv)))
     return cases
@@ -99,8 +99,14 @@ def test_every_command_shown_parses(page, env, argv):
                 assert (ROOT / value).is_file(), where
         return
     if argv[0] == "python3":
-        module = argv[2]
-        assert (ROOT / (module.replace(".", "/") + ".py")).is_file(), where
+        module = ROOT / argv[2].replace(".", "/")           # a module, or a package run by its __main__
+        assert module.with_suffix(".py").is_file() or (module / "__main__.py").is_file(), where
+        if (module / "cli.py").is_file():                   # a package's parser: the arguments must parse
+            import importlib
+            try:
+                importlib.import_module(argv[2] + ".cli").parser().parse_args(list(argv[3:]))
+            except SystemExit as e:
+                pytest.fail(f"{where}: does not parse (exit {e.code})")
         return
     from poroframe.cli import build_parser
 
