@@ -10,7 +10,6 @@ from tests.helpers import ROOT, SCENARIOS, read_probes, run_cli
 from tests.verification import terzaghi
 
 MESHES = ROOT / "data" / "meshes"
-needs_meshes = pytest.mark.skipif(not MESHES.is_dir(), reason="data/meshes not present")
 
 
 def _area_and_lengths(geometry):
@@ -35,7 +34,6 @@ def test_generated_column_has_named_edges():
     assert lengths["bottom"] == pytest.approx(20e-6) and lengths["left"] == pytest.approx(100e-6)
 
 
-@needs_meshes
 def test_msh_names_are_read_without_gmsh():
     assert set(msh_physical_names(MESHES / "column.msh")) == {"bottom", "left", "right", "top", "Column"}
     names = msh_physical_names(MESHES / "phalanx_refined.msh")
@@ -44,7 +42,6 @@ def test_msh_names_are_read_without_gmsh():
     assert names["LDF"].dim == 3 and names["Load_LDF"].dim == 2
 
 
-@needs_meshes
 def test_published_phalanx_mesh_is_read_with_its_regions():
     g = load_registry().geometries["file"]
     geometry = g.build(MPI.COMM_WORLD, {"path": str(MESHES / "phalanx_coarse.msh"), "dim": 0})
@@ -54,7 +51,6 @@ def test_published_phalanx_mesh_is_read_with_its_regions():
     assert len(geometry.cell_tags.find(geometry.regions["LDF"].tag)) > 0
 
 
-@needs_meshes
 @pytest.mark.mpi
 def test_terzaghi_on_the_published_column_mesh_serial_and_two_ranks(tmp_path):
     sets = ['geometry.kind="file"', f'geometry.path="{MESHES / "column.msh"}"', "output.every=0"]
@@ -84,8 +80,8 @@ def test_generated_phalanx_has_the_published_regions_and_sizes():
     g = load_registry().geometries["phalanx"]
     params = {p.name: p.default for p in g.parameters}
     geometry = g.build(MPI.COMM_WORLD, params)
-    assert set(geometry.regions) == set(msh_physical_names(MESHES / "phalanx_refined.msh")) if MESHES.is_dir() \
-        else len(geometry.regions) == 10
+    assert set(geometry.regions) == set(msh_physical_names(MESHES / "phalanx_refined.msh"))
+    assert len(geometry.regions) == 10
     import ufl
     from dolfinx import fem
 

@@ -12,7 +12,6 @@ from poroframe.errors import ScenarioError
 from tests.helpers import ROOT, SCENARIOS, run_cli
 
 MESHES = ROOT / "data" / "meshes"
-pytestmark = pytest.mark.skipif(not (MESHES / "column.msh").is_file(), reason="data/meshes not present")
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,6 @@ from poroframe.core.scenario import read_toml
 from tests.helpers import ROOT, SCENARIOS
 
 DATA = ROOT / "data" / "ldf"
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="data/ldf not present")
 
 
 @pytest.fixture(scope="module")

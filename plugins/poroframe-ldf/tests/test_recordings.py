@@ -11,7 +11,6 @@ from poroframe_ldf import experiment, recordings, target
 from tests.helpers import ROOT
 
 DATA = ROOT / "data" / "ldf"
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="data/ldf not present")
 
 
 def small_folder(path, per_sex: int = 2):

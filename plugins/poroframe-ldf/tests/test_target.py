@@ -13,7 +13,6 @@ from tests.helpers import ROOT
 DATA = ROOT / "data" / "ldf"
 
 
-@pytest.mark.skipif(not DATA.is_dir(), reason="needs data/ldf")
 @pytest.mark.parametrize("path", sorted((ROOT / "scenarios" / "calibrations").glob("*.toml")), ids=lambda p: p.name)
 def test_shipped_calibrations_load_and_build_their_target(path: Path):
     cal = calibration.load(path)
