@@ -70,7 +70,6 @@ HALF_TOLERANCE = 8.0           # the local error of BDF2 grows as Δt³: every �
 # findings, seventeenth try). Two runs give no order of their own: it extrapolates with L3's.
 TIME_LADDERS = {"L3": (1.0, 0.5, 0.25), "refined": (1.0, 0.5)}      # rung → its Δt [s], coarsest first
 TIME_LADDER_RUNG = "L3"                 # the ladder whose three runs give the observed order
-TIME_LADDER_DTS = TIME_LADDERS[TIME_LADDER_RUNG]
 FINE_TIME_LADDER_SETS = (3,)            # the sets whose ladder has the refined rung's too
 TIME_LADDER_SOLVER = ("solver.rtol=1e-9", "solver.stol=1e-9")
 # The reference: level 8 (236,803 cells) under probe control at 0.05 %-points. A fixed Δt = 0.25 s
