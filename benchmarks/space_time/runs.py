@@ -85,6 +85,12 @@ BASE_SCENARIO = "phalanx_set{n}_draft.toml"   # every run's base (scenarios/): t
 # (tests/benchmark_space_time/test_runs.py checks that the scenarios and this run are the same configuration)
 SHIPPED_RUN = ("refined", 1.0, "bdf2@0.05+fp", 2)
 SHIPPED_SOLVER = ("solver.rtol=1e-7", "solver.stol=1e-7", "solver.refactor_dt_ratio=5.0")
+# Every run outside the time ladders solves Newton as the references did (rtol = stol = 1e-7, a kept
+# preconditioner rebuilt when Δt changes 5×), set explicitly so that the scenarios' defaults (the core's
+# rtol 1e-9, stol 1e-8 since the references ran) do not change what a run's name means; a --set wins.
+# Set1's L9 ran before this, at the core's defaults: against 1e-7 that moves L3 by 0.03 %-points RMS
+# (findings, twenty-third try).
+LADDER_SOLVER = SHIPPED_SOLVER
 QUICK_RUN = ("R3", 1.0, "bdf2@0.05+fp", 2)      # scenarios/phalanx_set{n}_quick.toml
 PUBLISHED_RUN = ("refined", 1.0, "backward_euler")      # the study's configuration
 # the LDF integral itself (∫_LDF |ε_b(v_b − v_s)| dV [m⁴/s]): a run whose steps miss t = 5 s reports
@@ -186,10 +192,10 @@ def time_ladder_rungs(set_: int) -> tuple[str, ...]:
 
 
 def extra_overrides(run: Run, extra: Sequence[str]) -> list[str]:
-    """The user's ``--set`` overrides of ``run``, then what its family fixes (TIME_LADDER_SOLVER for a
-    time-ladder run: it wins over a --set Newton tolerance)."""
+    """The ``--set`` overrides of ``run``: for a time-ladder run the user's, then TIME_LADDER_SOLVER (it
+    wins over a --set Newton tolerance); for any other run LADDER_SOLVER, then the user's (they win)."""
     in_ladder = run.rung in TIME_LADDERS and run in time_ladder(run, run.rung)
-    return [*extra, *(TIME_LADDER_SOLVER if in_ladder else ())]
+    return [*extra, *TIME_LADDER_SOLVER] if in_ladder else [*LADDER_SOLVER, *extra]
 
 
 def _tolerances(scheme: str) -> tuple[str, float | None, float | None]:

@@ -57,11 +57,14 @@ def test_the_fixed_step_time_ladder_gives_the_order_and_each_controlled_runs_tim
     ref = runs.Run(3, "L8", 1.0, "bdf2@0.05+fp", 2)
     assert runs.fixed_steps(ref.scheme) == "bdf2+fp" and runs.fixed_steps("bdf2@0.05") == "bdf2"
     assert [r.name for r in runs.time_ladder(ref)] == ["L3_1_bdf2+fp_r2", "L3_0.5_bdf2+fp_r2", "L3_0.25_bdf2+fp_r2"]
-    # its runs solve Newton tighter than a --set asks (the last override wins), other runs keep the --set
+    # its runs solve Newton tighter than a --set asks (the last override wins); every other run solves it
+    # as the references did (1e-7), unless a --set asks otherwise
     extra = ["solver.rtol=1e-7", "time.end=6"]
     assert runs.extra_overrides(runs.time_ladder(ref)[2], extra) == [*extra, "solver.rtol=1e-9", "solver.stol=1e-9"]
-    assert runs.extra_overrides(runs.Run(3, "L3", 1.0, "bdf2@0.05+fp", 2), extra) == extra
-    assert runs.extra_overrides(runs.Run(3, "L4", 1.0, "bdf2+fp", 2), extra) == extra
+    assert runs.extra_overrides(runs.Run(3, "L3", 1.0, "bdf2@0.05+fp", 2), extra) == [*runs.LADDER_SOLVER, *extra]
+    assert runs.extra_overrides(runs.Run(3, "L4", 1.0, "bdf2+fp", 2), extra) == [*runs.LADDER_SOLVER, *extra]
+    finer = runs.extra_overrides(runs.Run(1, "L9", 1.0, "bdf2@0.05", 2), [])
+    assert {"solver.rtol=1e-7", "solver.stol=1e-7"} <= set(finer)
     t = np.linspace(0.0, 855.0, 400)
     exact = 100 + 50 * np.sin(t / 60.0)
     g = np.cos(t / 25.0)
