@@ -167,8 +167,9 @@ def test_space_time_report():
         assert (verdict == "meets") == (float(value) < float(criterion)), (value, verdict, criterion)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: Set1's reference changes by 1.26 %-points RMS against half its "
-                   "resolution, and its time part alone is 0.23; Set2's bound with its time error from the "
+@pytest.mark.xfail(strict=True, reason="measured: halving both changes Set1's reference by at most 0.115 + 0.225 = 0.34 "
+                   "%-points RMS (its time-corrected reference by 0.17, within; L5 at the coarser tolerance is "
+                   "1.26 from it); Set2's bound with its time error from the "
                    "fixed-step ladder is 0.21; Set3's reference is 0.57 from the extrapolated fixed-step solution "
                    "on L3, and probe control's tolerance halvings do not converge (docs/accuracy.md); "
                    "strict, so meeting it is noticed")
