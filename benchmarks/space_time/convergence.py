@@ -13,7 +13,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .runs import (BOTH_FIELDS, FIXED_POINT_RUNGS, HALF_TOLERANCE, Run, TIME_LADDERS, coarser, fixed_steps,
+from .runs import (BOTH_FIELDS, FIXED_POINT_RUNGS, HALF_TOLERANCE, Run, TIME_LADDER_RUNG, TIME_LADDERS, coarser, fixed_steps,
                    half_resolution, rung_below, rung_level, scheme_parts, time_ladder_rungs, with_fields,
                    with_tolerance)
 from .metrics import T_STABILISATION, errors_against, observed_order, probe_difference, richardson_error
@@ -54,7 +54,7 @@ def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
 
 
 def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion: float = 0.2,
-                            partials: Mapping | None = None) -> list[str]:
+                            partials: Mapping | None = None, newton: Mapping | None = None) -> list[str]:
     """The change of a probe-controlled reference on halving its sizes and its steps, split: in space,
     the runs 1–4 levels coarser at the reference's own tolerance (the two finest of them give the observed
     order p and the Richardson projection of the change on halving the sizes, e·(1 − 2^-p)), and the
@@ -63,7 +63,9 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
     steps halved), taken as independent of the mesh. Their sum bounds the change of both halved
     (triangle inequality); with the finer rung completed, its projection is the space part. The
     fixed-step time ladder (``time_ladder_lines``) gives the time part without probe control's
-    caveats: the reference's own time error estimated against the extrapolated fixed-step solution."""
+    caveats: the reference's own time error estimated against the extrapolated fixed-step solution.
+    ``newton`` (``store.newton_checks``) adds the ladder rung's controlled runs solved tighter
+    (``newton_lines``)."""
     lines = []
     for s, ref in sorted(refs.items()):
         tol = scheme_parts(ref.scheme)[1]
@@ -121,6 +123,46 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
         if np.isfinite(change_space) and np.isfinite(time_error):
             lines.append(criterion_line(s, "the reference (time part: its time error from the fixed-step ladder)",
                                         change_space, time_error, criterion))
+        lines += newton_lines(probes, newton or {}, s, ref, change_space, criterion)
+    return lines
+
+
+def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: float, criterion: float) -> list[str]:
+    """TIME_LADDER_RUNG's probe-controlled runs at ``ref``'s tolerance, /8 and /64 repeated with Newton
+    solved tighter (``newton``: (set, name) → (probes, Newton options)): each against its run at the
+    reference's options (the error of stopping each step's solve, which adds up over the steps) and
+    against the extrapolated fixed-step solution (whose ladder is solved as tight); with /8 and /64, the
+    change on halving the halved steps again at those options and the verdict on the time-corrected
+    reference with it: that reference is corrected by the tight ladder, so this is its steps' change
+    without the solves' error. Empty without such runs."""
+    tol = scheme_parts(ref.scheme)[1]
+    if tol is None:
+        return []
+    g = TIME_LADDER_RUNG
+    extrapolated = next((ex for rung, _, ex in ladder_extrapolations(probes, set_, ref) if rung == g), None)
+    lines, tight = [], {}
+    for k in range(3):
+        run = Run(set_, g, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** k))
+        if (set_, run.name) not in newton:
+            continue
+        p, options = newton[set_, run.name]
+        tight[k] = p
+        parts = [f"against the extrapolated solution: RMSE {d:.3f}, max {m:.3f}"
+                 for d, m, _ in ([errors_against(extrapolated, p)] if extrapolated is not None else [])]
+        if (set_, run.name) in probes:
+            d, m, _ = errors_against(probes[set_, run.name], p)
+            parts.insert(0, f"against its run at the reference's options: RMSE {d:.3f}, max {m:.3f}")
+        solved = ", ".join(f"{k_} {v:g}" for k_, v in sorted(options.items())) or "options not recorded"
+        lines.append(f"- Set{set_}, Newton: {g} at tolerance {tol / HALF_TOLERANCE ** k:g} solved tighter ({solved}): "
+                     + ("; ".join(parts) or "nothing to compare with") + " (measured)")
+    if 1 in tight and 2 in tight:
+        d = errors_against(tight[2], tight[1])[0]
+        lines.append(f"  - the halved steps halved again ({tol / HALF_TOLERANCE:g} → {tol / HALF_TOLERANCE ** 2:g}) at "
+                     f"those options: RMSE {d:.3f} (measured; the time-corrected reference's steps' change without the "
+                     "solves' error)")
+        if np.isfinite(space):
+            lines.append(criterion_line(set_, "the time-corrected reference (its steps' change solved as tight as the "
+                                        "fixed-step ladder that corrects it)", space, d, criterion))
     return lines
 
 

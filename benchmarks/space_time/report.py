@@ -17,7 +17,7 @@ import numpy as np
 from .runs import (DTS, FINE_TIME_LADDER_SETS, FIXED_POINT, PUBLISHED_RUN, QUICK_RUN, ROOT, Run, SETS,
                    SHIPPED, SHIPPED_RUN, TIME_LADDERS, TIME_LADDER_RUNG, fixed_point, scheme_parts)
 from .metrics import STUDY_SPACING, STUDY_WINDOW, T_STABILISATION, pareto_front
-from .store import geometry_label, load_results, newton_rtol, partial_references, partial_runs
+from .store import geometry_label, load_results, newton_checks, newton_rtol, partial_references, partial_runs
 from .analysis import TARGET_RMSE, cheapest_within, error_rows, mesh_table, missing_runs
 from .convergence import convergence_lines, split_convergence_lines
 
@@ -27,6 +27,7 @@ def rmse_per_set(config: Mapping) -> str:
     return ", ".join(f"Set{s} {v:.3f}" for s, v in config["rmse"].items())
 
 
+CHECKS = "space_time_checks"   # beside the results folder: runs repeated with one option changed (hand-named)
 TIMING_SPREAD = 0.3     # wall times of runs timed in different sessions on the shared 2-core machine vary by ±30 %
 
 
@@ -279,7 +280,8 @@ def cmd_report(expected: Sequence[Run], refs_all: Mapping[int, Run], args) -> di
     (out / "space_time.md").write_text(report_md(rows, tables, refs_all, best, incomplete, missing, failed, partial,
                                                  convergence_lines(probes, refs_all)
                                                  + split_convergence_lines(probes, refs_all,
-                                                                           partials=partial_runs(results, refs_all)),
+                                                                           partials=partial_runs(results, refs_all),
+                                                                           newton=newton_checks(results.parent / CHECKS)),
                                                  _shown(results)))
     keys = ["set", "rung", "cells", "dofs", "dt", "scheme", "ranks", "status", "is_reference", "rmse", "max_err",
             "rmse_at5",

@@ -230,6 +230,26 @@ def one_rank_name(s: Mapping) -> str:
     return Run(s["set"], s["rung"], s["dt"], s["scheme"]).name
 
 
+NEWTON_CHECK = "_newton_1e-9"        # the suffix of a run repeated with Newton solved tighter than its name says
+
+
+def newton_checks(checks: Path) -> dict[tuple[int, str], tuple[dict[str, np.ndarray], dict]]:
+    """The runs repeated with Newton solved to 1e-9 (``space_time_checks/set<n>_<name>_newton_1e-9.csv``
+    and its ``.json``, written by hand from a ``run --set solver.rtol=1e-9 --set solver.stol=1e-9``):
+    {(set, the run's 1-rank name): (its probes, its recorded Newton options)}. They are kept apart from
+    the ladder's runs, whose names mean the reference's options."""
+    found = {}
+    for path in sorted(Path(checks).glob(f"set*_*{NEWTON_CHECK}.csv")):
+        head, _, name = path.name[:-len(NEWTON_CHECK + ".csv")].partition("_")
+        if not head[3:].isdigit() or not name:
+            continue
+        base, _, ranks = name.rpartition("_r")
+        record = read_json(path.with_suffix(".json")) or {}
+        solver = {k: v for k, v in record.get("solver", {}).items() if k in ("rtol", "stol")}
+        found[int(head[3:]), base if base and ranks.isdigit() else name] = (read_probes(path), solver)
+    return found
+
+
 def partial_runs(results: Path, refs: Mapping[int, Run]) -> dict[tuple[int, str], dict]:
     """The probes so far of the interrupted runs other than the references (``.partial.csv``), by
     (set, the run's 1-rank name): kept apart from the completed runs' probes, which every table uses."""

@@ -219,3 +219,41 @@ def test_the_finer_rung_gives_the_space_change_measured_partial_then_complete(tm
     verdict = next(x for x in lines if "time-corrected reference by" in x)
     assert "(the halved steps halved again): RMSE 0.004" in lines[lines.index(verdict) - 1]
     assert f"time-corrected reference by at most {full:.3f} + 0.004 = {full + 0.004:.3f}" in verdict
+
+
+def test_the_controlled_runs_solved_tighter_give_the_time_corrected_references_steps_change():
+    ref = runs.Run(2, "L8", 1.0, "bdf2@0.05", 2)
+    t = np.linspace(0.0, 855.0, 400)
+    exact = 100 + 50 * np.sin(t / 60.0)
+    g = np.cos(t / 25.0)
+    keep = t >= metrics.T_STABILISATION
+    rms_g = np.sqrt(np.mean(g[keep] ** 2))
+    probes = {(2, ref.name): {"time": t, "ldf_pct": exact + 0.05 * g}}      # its own space error
+    for k in (3, 2):                                           # a first-order space error 0.05·h·g
+        probes[2, f"L{8 - k}_1_bdf2@0.05"] = {"time": t, "ldf_pct": exact + 0.05 * 2.0 ** (k / 3) * g}
+    for dt in (1.0, 0.5, 0.25):                                # the fixed-step ladder, second order
+        probes[2, runs.Run(2, "L3", dt, "bdf2").name] = {"time": t, "ldf_pct": exact + 0.4 * dt ** 2 * g}
+    # at the reference's options the solves' error grows with the steps (0.01, 0.08, 0.64); solved tighter
+    # each run is off the exact solution by its time error alone (0.04, 0.02, 0.01)
+    newton = {}
+    for k, (solve, time_error) in enumerate(((0.01, 0.04), (0.08, 0.02), (0.64, 0.01))):
+        name = runs.Run(2, "L3", 1.0, f"bdf2@{0.05 / 8 ** k:g}").name
+        probes[2, name] = {"time": t, "ldf_pct": exact + time_error + solve}
+        newton[2, name] = ({"time": t, "ldf_pct": exact + time_error}, {"rtol": 1e-9, "stol": 1e-9})
+    lines = convergence.split_convergence_lines(probes, {2: ref})
+    assert not any("Newton" in x for x in lines)                 # no checks: no lines
+    assert "0.550 (measured; the change on halving the time-corrected" in next(x for x in lines if "halved again" in x)
+    lines = convergence.split_convergence_lines(probes, {2: ref}, newton=newton)
+    tight = [x for x in lines if ", Newton: L3" in x]
+    assert len(tight) == 3 and all("(rtol 1e-09, stol 1e-09)" in x for x in tight)
+    assert "its run at the reference's options: RMSE 0.010" in tight[0] and "RMSE 0.640" in tight[2]
+    assert "extrapolated solution: RMSE 0.040" in tight[0] and "extrapolated solution: RMSE 0.010" in tight[2]
+    again = next(x for x in lines if "at those options: RMSE" in x)
+    assert "RMSE 0.010 (measured" in again
+    space = 0.05 * rms_g * 0.5
+    verdict = lines[lines.index(again) + 1]
+    assert "solved as tight as the fixed-step ladder" in verdict and f"{space:.3f} + 0.010 =" in verdict
+    assert "meets" in verdict and "NOT" not in verdict
+    del newton[2, "L3_1_bdf2@0.00078125"]                        # without /64: no change, no verdict
+    lines = convergence.split_convergence_lines(probes, {2: ref}, newton=newton)
+    assert sum(", Newton: L3" in x for x in lines) == 2 and not any("at those options" in x for x in lines)

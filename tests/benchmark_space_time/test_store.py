@@ -80,3 +80,17 @@ def test_a_reference_made_on_two_ranks_serves_as_the_reference(tmp_path):
     stats, probes = store.load_results(tmp_path)
     rows = {r["name"]: r for r in analysis.error_rows(stats, probes, {1: runs.reference_of(1, 0, 0.5, ref_scheme="bdf2")})}
     assert rows["L0_0.5_bdf2_r2"]["is_reference"] and rows["L-3_1_backward_euler"]["rmse"] == pytest.approx(0.5)
+
+
+def test_newton_checks_are_found_by_set_and_run_name_with_their_recorded_options(tmp_path):
+    t = np.arange(0.0, 10.01, 1.0)
+    probes = {"time": t, "ldf_pct": 100 + t}
+    for name in ("set2_L3_1_bdf2@0.05_r2_newton_1e-9", "set3_L3_1_bdf2+fp_r2_newton_1e-7", "notes_newton_1e-9"):
+        store.write_probes(tmp_path / f"{name}.csv", probes)
+    (tmp_path / "set2_L3_1_bdf2@0.05_r2_newton_1e-9.json").write_text(json.dumps(
+        {"solver": {"rtol": 1e-9, "stol": 1e-8, "refactor_dt_ratio": 5.0}}))
+    found = store.newton_checks(tmp_path)
+    assert list(found) == [(2, "L3_1_bdf2@0.05")]              # the 1e-7 ladder and a stray file are not checks
+    p, options = found[2, "L3_1_bdf2@0.05"]
+    assert options == {"rtol": 1e-9, "stol": 1e-8} and np.allclose(p["ldf_pct"], 100 + t)
+    assert store.newton_checks(tmp_path / "absent") == {}
