@@ -169,8 +169,8 @@ def test_space_time_report():
 
 @pytest.mark.xfail(strict=True, reason="measured: halving both changes Set1's reference by at most 0.115 + 0.225 = 0.34 "
                    "%-points RMS (its time-corrected reference by 0.17, within; L5 at the coarser tolerance is "
-                   "1.26 from it); Set2's bound with its time error from the "
-                   "fixed-step ladder is 0.21; Set3's reference is 0.57 from the extrapolated fixed-step solution "
+                   "1.26 from it); Set2's reference by 0.22 (0.24 with its time error from the fixed-step ladder; its "
+                   "time-corrected reference by 0.14 with the steps' change solved to Newton 1e-9, 0.34 at 1e-7); Set3's reference is 0.57 from the extrapolated fixed-step solution "
                    "on L3, and probe control's tolerance halvings do not converge (docs/accuracy.md); "
                    "strict, so meeting it is noticed")
 def test_space_time_reference_is_converged():
