@@ -147,11 +147,13 @@ def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: f
             continue
         p, options = newton[set_, run.name]
         tight[k] = p
-        parts = [f"against the extrapolated solution: RMSE {d:.3f}, max {m:.3f}"
-                 for d, m, _ in ([errors_against(extrapolated, p)] if extrapolated is not None else [])]
+        parts = []
         if (set_, run.name) in probes:
             d, m, _ = errors_against(probes[set_, run.name], p)
-            parts.insert(0, f"against its run at the reference's options: RMSE {d:.3f}, max {m:.3f}")
+            parts.append(f"against its run at the reference's options: RMSE {d:.3f}, max {m:.3f}")
+        if extrapolated is not None:
+            d, m, _ = errors_against(extrapolated, p)
+            parts.append(f"against the extrapolated solution: RMSE {d:.3f}, max {m:.3f}")
         solved = ", ".join(f"{k_} {v:g}" for k_, v in sorted(options.items())) or "options not recorded"
         lines.append(f"- Set{set_}, Newton: {g} at tolerance {tol / HALF_TOLERANCE ** k:g} solved tighter ({solved}): "
                      + ("; ".join(parts) or "nothing to compare with") + " (measured)")

@@ -230,6 +230,12 @@ def one_rank_name(s: Mapping) -> str:
     return Run(s["set"], s["rung"], s["dt"], s["scheme"]).name
 
 
+def without_ranks(name: str) -> str:
+    """A run's file name without its ``_r<ranks>`` suffix: its 1-rank name."""
+    base, _, ranks = name.rpartition("_r")
+    return base if base and ranks.isdigit() else name
+
+
 NEWTON_CHECK = "_newton_1e-9"        # the suffix of a run repeated with Newton solved tighter than its name says
 
 
@@ -243,10 +249,9 @@ def newton_checks(checks: Path) -> dict[tuple[int, str], tuple[dict[str, np.ndar
         head, _, name = path.name[:-len(NEWTON_CHECK + ".csv")].partition("_")
         if not head[3:].isdigit() or not name:
             continue
-        base, _, ranks = name.rpartition("_r")
         record = read_json(path.with_suffix(".json")) or {}
         solver = {k: v for k, v in record.get("solver", {}).items() if k in ("rtol", "stol")}
-        found[int(head[3:]), base if base and ranks.isdigit() else name] = (read_probes(path), solver)
+        found[int(head[3:]), without_ranks(name)] = (read_probes(path), solver)
     return found
 
 
@@ -257,9 +262,7 @@ def partial_runs(results: Path, refs: Mapping[int, Run]) -> dict[tuple[int, str]
     for path in sorted(Path(results).glob("set*/*.partial.csv")):
         if not path.parent.name[3:].isdigit():      # not a set's folder
             continue
-        set_, name = int(path.parent.name[3:]), path.name[:-len(".partial.csv")]
-        base, _, ranks = name.rpartition("_r")
-        name = base if base and ranks.isdigit() else name
+        set_, name = int(path.parent.name[3:]), without_ranks(path.name[:-len(".partial.csv")])
         ref = refs.get(set_)
         if ref is None or Run(set_, ref.rung, ref.dt, ref.scheme).name != name:
             found[set_, name] = read_probes(path)
