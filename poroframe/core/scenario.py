@@ -92,6 +92,11 @@ SOLVER = (
               "relative to that block's solution (the published incremental criterion; with Newton's "
               "quadratic convergence 1e-8 leaves an error near 1e-16; catches residuals stuck at "
               "round-off); 0: off", float, 0.0, 1.0),
+    Parameter("increment_rtol", "-", 0.0, "a step that passes the rtol or stol test has converged only "
+              "when also every block's Newton update is below increment_rtol times that block's change "
+              "over the step (or 1e-10 of its solution): an error relative to the step, which does not "
+              "add up over many short steps as rtol's and stol's do; 0: off (as published)",
+              float, 0.0, 1.0, open_maximum=True),
     Parameter("force_iteration", "-", True, "take at least one Newton iteration per step "
               "(snes_force_iteration), so a tiny residual is never taken as converged", bool),
     Parameter("max_iterations", "-", 30, "maximum Newton iterations per step (the chord method converges linearly)", int, 1, 1000),

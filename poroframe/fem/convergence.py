@@ -4,12 +4,18 @@ SI units."""
 
 from __future__ import annotations
 
+import functools
 from typing import Callable, Sequence
 
 import numpy as np
 from petsc4py import PETSc
 
 Reason = PETSc.SNES.ConvergedReason
+
+
+# a block whose Newton update is below this fraction of its solution passes the increment test
+# whatever its change over the step (a field the step hardly changes: its update is round-off)
+INCREMENT_FLOOR = 1e-10
 
 
 class BlockConvergence:
@@ -21,18 +27,28 @@ class BlockConvergence:
     its reference, or is not finite, is diverged. With ``force_iteration`` at least one Newton
     iteration is made.
 
+    Neither reference shrinks with Δt, so the error a step is accepted with does not either, and it
+    adds up over the steps (measured on the phalanx: benchmarks/results/space_time_findings.md,
+    twenty-fourth and twenty-fifth tries). With ``increment_rtol`` > 0 a step that passes either test
+    has converged only when also every block's Newton update is below ``increment_rtol`` times the
+    block's change over the step, |x − x_n| (or below :data:`INCREMENT_FLOOR` times its solution,
+    for a block that hardly changes): an error relative to the step's own change, as FEBio's
+    displacement test is.
+
     ``blocks`` are the owned local dofs of each block; ``last`` holds (|F_i| per block, max_i
     |F_i|/R_i) of the latest test.
     """
 
     def __init__(self, blocks: Sequence[np.ndarray], comm, rtol: float, atol: float, stol: float,
-                 max_iterations: int, force_iteration: bool, divergence: float):
+                 max_iterations: int, force_iteration: bool, divergence: float,
+                 increment_rtol: float = 0.0):
         self.blocks = list(blocks)
         self._comm = comm
         self.reference = np.zeros(len(self.blocks))
         self.last = (np.zeros(len(self.blocks)), 0.0)
         self._rtol, self._atol, self._stol, self._divergence = rtol, atol, stol, divergence
         self._max_it, self._force = max_iterations, force_iteration
+        self._increment_rtol = increment_rtol
 
     def norms(self, vec) -> np.ndarray:
         """The Euclidean norm of each block of the PETSc vector ``vec``, over all ranks."""
@@ -41,10 +57,12 @@ class BlockConvergence:
         return np.sqrt(self._comm.allreduce(local))
 
     def test(self, it: int, f: np.ndarray, coupling: Callable[[], np.ndarray],
-             update: Callable[[], tuple[np.ndarray, np.ndarray]]) -> int:
+             update: Callable[[], tuple[np.ndarray, np.ndarray]],
+             increment: Callable[[], np.ndarray] | None = None) -> int:
         """The SNES reason after iteration ``it`` with block residual norms ``f``; ``coupling()``
         gives the coupling-term sizes at the iterate, ``update()`` the block norms of (Newton
-        update, solution); each is called only when needed."""
+        update, solution), ``increment()`` those of the iterate's change over the step, x − x_n
+        (needed with ``increment_rtol`` > 0); each is called only when needed, and once."""
         if not np.all(np.isfinite(f)):
             return Reason.DIVERGED_FNORM_NAN
         reference = self._reference(it, f, coupling)
@@ -56,12 +74,23 @@ class BlockConvergence:
             return Reason.DIVERGED_DTOL
         if it == 0 and self._force:
             return Reason.ITERATING
+        norms = functools.cache(update)         # the stol and increment tests share one call
+        reason = Reason.ITERATING
         if np.all(f <= self._rtol * reference + self._atol):
-            return Reason.CONVERGED_FNORM_RELATIVE
-        if it > 0 and self._stol > 0:
-            dx, x = update()
+            reason = Reason.CONVERGED_FNORM_RELATIVE
+        elif it > 0 and self._stol > 0:
+            dx, x = norms()
             if np.all(dx <= self._stol * x):
-                return Reason.CONVERGED_SNORM_RELATIVE
+                reason = Reason.CONVERGED_SNORM_RELATIVE
+        if reason != Reason.ITERATING and self._increment_rtol > 0:
+            if it == 0 or increment is None:
+                reason = Reason.ITERATING                  # no update yet to judge
+            else:
+                dx, x = norms()
+                if not np.all((dx <= self._increment_rtol * increment()) | (dx <= INCREMENT_FLOOR * x)):
+                    reason = Reason.ITERATING
+        if reason != Reason.ITERATING:
+            return reason
         if it >= self._max_it:
             return Reason.DIVERGED_MAX_IT
         return Reason.ITERATING

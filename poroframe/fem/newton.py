@@ -45,7 +45,8 @@ class NewtonSolver:
 
     Convergence is judged per block of unknowns (one block per field, ``blocks``: local dofs),
     see :class:`~poroframe.fem.convergence.BlockConvergence` for the test with ``rtol``,
-    ``atol``, ``stol``, ``max_iterations``, ``force_iteration`` and ``divergence``.
+    ``atol``, ``stol``, ``max_iterations``, ``force_iteration``, ``divergence`` and
+    ``increment_rtol``, whose step start x_n :meth:`begin_step` sets (else: the solve's initial guess).
     ``options`` are PETSc options without prefix; each solver gets its own prefix so that runs
     in one process do not share options. ``reuse`` says when the preconditioner is rebuilt;
     ``splits`` define the blocks of a fieldsplit preconditioner (with ``pc_type = fieldsplit``);
@@ -62,7 +63,7 @@ class NewtonSolver:
                  rtol: float, atol: float, stol: float, max_iterations: int,
                  force_iteration: bool = True, J=None, reuse: Reuse = Reuse(),
                  splits: Sequence[Split] = (), divergence: float = 1e10, P=None, scaling: bool = False,
-                 forcing: ForcingTerm | None = None):
+                 forcing: ForcingTerm | None = None, increment_rtol: float = 0.0):
         self._comm = w.function_space.mesh.comm
         self._compile(F, w, J, P)
         self._bcs, self._w = list(bcs), w
@@ -70,7 +71,7 @@ class NewtonSolver:
         owned = self._x.getLocalSize()
         owned_blocks = [np.asarray(b, dtype=np.int64)[np.asarray(b) < owned] for b in blocks]
         self._convergence = BlockConvergence(owned_blocks, self._comm, rtol, atol, stol,
-                                             max_iterations, force_iteration, divergence)
+                                             max_iterations, force_iteration, divergence, increment_rtol)
         self._policy = ReusePolicy(reuse)
         self._scaling = BlockScaling(owned_blocks, self._bc_rows(owned), self._x, self._comm) if scaling else None
         if self._scaling is not None:
@@ -103,6 +104,8 @@ class NewtonSolver:
         self._A = fem_petsc.create_matrix(self._a)
         self._x = self._w.x.petsc_vec.copy()
         self._x0 = self._x.duplicate()       # the initial guess, for the retry
+        self._start = self._x.duplicate()    # x_n, the state the step starts from (increment test)
+        self._started = False                # begin_step has been called: x_n is set
         self._objects: list = []              # further PETSc objects to destroy
         self._Ax, self._xj, self._work = self._x.duplicate(), self._x.duplicate(), self._x.duplicate()
 
@@ -137,6 +140,14 @@ class NewtonSolver:
         """Tell the solver the step's Δt [s] (a kept preconditioner may be rebuilt)."""
         self._policy.set_dt(dt)
 
+    def begin_step(self, start) -> None:
+        """The state x_n (a PETSc vector of the solution's layout) the coming step starts from,
+        whatever its initial guess: the increment test is relative to x − x_n in every solve until
+        the next call (a step solved again, e.g. on its own configuration, keeps its x_n). Before
+        the first call each solve's own initial guess is x_n."""
+        start.copy(self._start)
+        self._started = True
+
     def refresh(self) -> None:
         """Rebuild the preconditioner at the next Jacobian evaluation (e.g. after a failure)."""
         self._policy.refresh()
@@ -158,12 +169,19 @@ class NewtonSolver:
         f = self.block_norms(snes.getFunction()[0])
         reason = self._convergence.test(
             it, f, lambda: self._term_sizes(snes.getSolution()),
-            lambda: (self.block_norms(snes.getSolutionUpdate()), self.block_norms(snes.getSolution())))
+            lambda: (self.block_norms(snes.getSolutionUpdate()), self.block_norms(snes.getSolution())),
+            lambda: self._increment(snes.getSolution()))
         if it > 0 and reason == PETSc.SNES.ConvergedReason.ITERATING:
             self._policy.after_linear_solve(snes.getKSP().getIterationNumber())
         if self._forcing is not None and reason == PETSc.SNES.ConvergedReason.ITERATING:
             snes.getKSP().setTolerances(rtol=self._forcing.next(it, self._convergence.last[1]))
         return reason
+
+    def _increment(self, x) -> np.ndarray:
+        """The block norms of x − x_n, the iterate's change over the step."""
+        x.copy(self._work)
+        self._work.axpy(-1.0, self._start)
+        return self.block_norms(self._work)
 
     def _term_sizes(self, x) -> np.ndarray:
         """Size of the largest coupling term in each equation: max_j |(J P_j x)_i|, where P_j
@@ -240,6 +258,8 @@ class NewtonSolver:
         """Solve from the current state of ``w`` and leave the (last) iterate in it."""
         self._w.x.petsc_vec.copy(self._x)
         self._x.copy(self._x0)
+        if not self._started:
+            self._x.copy(self._start)
         before, stopped = self._policy.factorisations, self.stagnation.stopped
         reason, iterations, linear = self._snes_solve()
         if reason <= 0 and self._policy.reuse.keeps:
@@ -281,6 +301,6 @@ class NewtonSolver:
         for key in list(opts.getAll()):
             if key.startswith(self.prefix):
                 opts.delValue(key)
-        for obj in (self.snes, self._A, self._b, self._x, self._x0, self._Ax, self._xj, self._work,
+        for obj in (self.snes, self._A, self._b, self._x, self._x0, self._start, self._Ax, self._xj, self._work,
                     *self._objects):
             obj.destroy()

@@ -299,6 +299,7 @@ class Problem:
             J, P = self._preconditioner_forms(F)
         return fem.NewtonSolver(F, self.w, self.bcs, solver_options, self._sub_dofs,
                                 rtol=s["rtol"], atol=s["atol"], stol=s["stol"],
+                                increment_rtol=s["increment_rtol"],
                                 max_iterations=s["max_iterations"],
                                 force_iteration=s["force_iteration"], reuse=reuse,
                                 splits=splits, divergence=s["divergence"], J=J, P=P, scaling=block,
@@ -412,6 +413,7 @@ class Problem:
         extrapolation w_n + Δt/Δt_prev·(w_n − w_{n−1}) of the previous steps for the error
         estimate; the guess is that extrapolation if ``linear``, else w_n."""
         self.solver.set_dt(float(self.dt.value))    # what the Jacobian depends on (Δt_eff under BDF2)
+        self.solver.begin_step(self.w_prev.x.petsc_vec)   # x_n of the increment test
         if self._w_older is None:
             self._predicted = None
             self.w.x.array[:] = self.w_prev.x.array
@@ -514,8 +516,18 @@ class Problem:
                              f"after {result.iterations} iterations, residual {result.residual_norm:.3e}; "
                              f"largest residual in the equation of field {worst!r} "
                              f"({', '.join(f'{k}: {v:.2e}' for k, v in norms.items())})"
-                             + (f"; {result.stagnated}" if result.stagnated else ""))
+                             + (f"; {result.stagnated}" if result.stagnated else "")
+                             + self._increment_note(result))
         return result
+
+    def _increment_note(self, result) -> str:
+        """What held a solve back whose residual passed rtol: the increment test ("" otherwise)."""
+        s = self.model.scenario.solver
+        if not s["increment_rtol"] or result.residual_norm > s["rtol"]:
+            return ""
+        return (f"; the residual passed rtol = {s['rtol']:g}, but the Newton update stayed above increment_rtol = "
+                f"{s['increment_rtol']:g} times the step's change (the chord method converges linearly: raise "
+                "max_iterations or increment_rtol)")
 
     def accept(self) -> None:
         """Make the converged state the previous one; update internal variables."""

@@ -109,6 +109,49 @@ def test_block_convergence_by_the_update():
     assert c.test(1, np.array([0.5, 0.5]), lambda: np.zeros(2), update) == Reason.CONVERGED_SNORM_RELATIVE
 
 
+def test_the_increment_test_holds_back_a_step_whose_update_is_large_against_its_change():
+    """With increment_rtol a step that passes the residual (or update) test has converged only when
+    every block's Newton update is within increment_rtol of its change over the step, or within
+    INCREMENT_FLOOR of its solution (a block the step hardly changes)."""
+    c = convergence(increment_rtol=1e-3, force_iteration=False)
+    c.test(0, np.array([1.0, 1.0]), never, never)
+    small = np.array([1e-7, 1e-7])                   # passes rtol = 1e-6 against the reference 1
+    update = lambda: (np.array([1e-4, 1e-9]), np.array([1.0, 1.0]))   # (|dx|, |x|) per block
+    # block 0 changed by 1e-2 over the step: an update of 1e-4 is 1e-2 of it, above 1e-3
+    assert c.test(1, small, lambda: np.zeros(2), update, lambda: np.array([1e-2, 1e-2])) == Reason.ITERATING
+    # the same update against a change of 0.2: within 1e-3 of it
+    assert c.test(2, small, lambda: np.zeros(2), update, lambda: np.array([0.2, 1e-2])) \
+        == Reason.CONVERGED_FNORM_RELATIVE
+    # a block that does not change passes when its update is round-off against its solution
+    still = lambda: (np.array([1e-4, 1e-11]), np.array([1.0, 1.0]))
+    assert c.test(3, small, lambda: np.zeros(2), still, lambda: np.array([0.2, 0.0])) \
+        == Reason.CONVERGED_FNORM_RELATIVE
+    assert c.test(4, small, lambda: np.zeros(2), update, lambda: np.array([0.2, 0.0])) == Reason.ITERATING
+    # not converged at the last iteration allowed: diverged, not accepted
+    assert c.test(5, small, lambda: np.zeros(2), update, lambda: np.array([1e-2, 1e-2])) == Reason.DIVERGED_MAX_IT
+    # the residual test still decides first: a large residual is not converged whatever the update
+    assert c.test(1, np.array([0.5, 0.5]), lambda: np.zeros(2), update, never) == Reason.ITERATING
+
+
+def test_without_increment_rtol_the_increment_is_never_asked_for():
+    c = convergence(force_iteration=False)
+    c.test(0, np.array([1.0, 1.0]), never, never, never)
+    assert c.test(1, np.array([1e-7, 1e-7]), lambda: np.zeros(2), never, never) == Reason.CONVERGED_FNORM_RELATIVE
+
+
+def test_the_stol_and_increment_tests_share_one_update():
+    calls = []
+    c = convergence(stol=1e-8, increment_rtol=1e-3, force_iteration=False)
+    c.test(0, np.array([1.0, 1.0]), never, never)
+
+    def update():
+        calls.append(1)
+        return np.array([1e-9, 1e-9]), np.array([1.0, 1.0])
+    assert c.test(1, np.array([0.5, 0.5]), lambda: np.zeros(2), update, lambda: np.array([1.0, 1.0])) \
+        == Reason.CONVERGED_SNORM_RELATIVE
+    assert len(calls) == 1
+
+
 def test_presets_and_overrides():
     solver = {"preset": "direct", "line_search": "basic", "max_iterations": 25,
               "linear_solver": "mumps", "linear_rtol": 1e-10}

@@ -82,6 +82,63 @@ def test_presets_on_two_ranks(tmp_path, direct, preset):
         assert np.max(np.abs(probes[name] - ref[name])) <= 1e-6 * scale, name
 
 
+def _solve_errors(tmp_path, dt, variants):
+    """The largest error of the column's probes (each relative to its largest value) over t = 0-40 s
+    at fixed BDF2 steps of ``dt`` [s] with the chord method, for each of the Newton options
+    ``variants`` {name: sets}, against the same steps solved to rtol = 1e-12: the error of stopping
+    each solve, without the time error."""
+    base = ["output.every=0", "output.plot=false", 'solver.preset="chord"', "solver.stol=0",
+            'time.scheme="bdf2"', 'time.predictor="linear"', "time.end=40", f"time.dt={dt}"]
+    _, tight = run_inprocess(COLUMN, tmp_path / f"tight{dt}", [*base, "solver.rtol=1e-12"])
+    errors = {}
+    for name, sets in variants.items():
+        _, loose = run_inprocess(COLUMN, tmp_path / f"{name}{dt}", [*base, *sets])
+        errors[name] = max(np.max(np.abs(loose[k] - tight[k])) / np.max(np.abs(tight[k]))
+                           for k in ("p_l_bottom", "p_b_bottom", "u_top"))
+    return errors
+
+
+def test_the_increment_test_keeps_the_solves_error_from_adding_up_over_the_steps(tmp_path):
+    """rtol is relative to the run's largest residual, so four times the steps accept four times the
+    stopped solves' error (measured: 4.0e-7 at Δt = 0.5 s, 1.1e-5 at 0.125 s); with increment_rtol
+    each solve stops relative to its step's own change and the error does not grow (1.9e-5, 9.4e-6)."""
+    variants = {"plain": ["solver.rtol=1e-6"], "increment": ["solver.rtol=1e-4", "solver.increment_rtol=1e-3"]}
+    long, short = (_solve_errors(tmp_path, dt, variants) for dt in (0.5, 0.125))
+    errors = {name: [long[name], short[name]] for name in variants}
+    print(f"\nthe solves' error at Δt = 0.5 and 0.125 s: {errors}")
+    assert errors["plain"][1] > 5 * errors["plain"][0]
+    assert errors["increment"][1] < 2 * errors["increment"][0]
+    assert max(errors["increment"]) < 1e-4
+
+
+def test_a_step_the_increment_test_holds_back_fails_and_says_why(tmp_path):
+    sets = SHORT + ['solver.preset="chord"', "solver.max_iterations=2", "solver.rtol=1e-3", "solver.stol=0",
+                    "solver.increment_rtol=1e-9"]
+    with pytest.raises(Exception) as e:
+        run_inprocess(COLUMN, tmp_path / "f", sets)
+    assert "the residual passed rtol = 0.001, but the Newton update stayed above increment_rtol = 1e-09" in str(e.value)
+    # with the iterations the chord method needs, the same test passes every step
+    info, _ = run_inprocess(COLUMN, tmp_path / "ok", [*sets, "solver.max_iterations=10"])
+    assert info["status"] == "completed"
+
+
+@pytest.mark.mpi
+def test_the_increment_test_on_two_ranks_with_an_inexact_solver(tmp_path, direct):
+    """increment_rtol with the fieldsplit preset (Krylov solves to a forcing tolerance) on 2 ranks:
+    the step's change and the updates are summed over the ranks, and the run reaches the direct
+    solution."""
+    _, ref = direct
+    args = ["run", COLUMN, "--quiet", "--out", tmp_path / "r2"]
+    for s in SHORT + ['solver.preset="fieldsplit"', "solver.max_iterations=40", "solver.increment_rtol=1e-4"]:
+        args += ["--set", s]
+    proc = run_cli(args, ranks=2)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    probes = read_probes(tmp_path / "r2")
+    for name in ("p_l_bottom", "p_b_bottom", "u_top"):
+        scale = np.max(np.abs(ref[name]))
+        assert np.max(np.abs(probes[name] - ref[name])) <= 1e-6 * scale, name
+
+
 PHALANX = SCENARIOS / "phalanx_set1_draft.toml"
 SMALL_PHALANX = ["geometry.size_probe=1.0e-3", "geometry.size_inlet=2.0e-3", "geometry.size_far=3.0e-3",
                  "output.every=0", "output.plot=false", "time.end=8.0"]
