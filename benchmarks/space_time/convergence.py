@@ -54,7 +54,8 @@ def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
 
 
 def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion: float = 0.2,
-                            partials: Mapping | None = None, newton: Mapping | None = None) -> list[str]:
+                            partials: Mapping | None = None, newton: Mapping | None = None,
+                            increment: Mapping | None = None) -> list[str]:
     """The change of a probe-controlled reference on halving its sizes and its steps, split: in space,
     the runs 1–4 levels coarser at the reference's own tolerance (the two finest of them give the observed
     order p and the Richardson projection of the change on halving the sizes, e·(1 − 2^-p)), and the
@@ -65,7 +66,7 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
     fixed-step time ladder (``time_ladder_lines``) gives the time part without probe control's
     caveats: the reference's own time error estimated against the extrapolated fixed-step solution.
     ``newton`` (``store.newton_checks``) adds the ladder rung's controlled runs solved tighter
-    (``newton_lines``)."""
+    (``newton_lines``), ``increment`` the same runs solved with the increment test."""
     lines = []
     for s, ref in sorted(refs.items()):
         tol = scheme_parts(ref.scheme)[1]
@@ -124,12 +125,17 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
             lines.append(criterion_line(s, "the reference (time part: its time error from the fixed-step ladder)",
                                         change_space, time_error, criterion))
         lines += newton_lines(probes, newton or {}, s, ref, change_space, criterion)
+        lines += newton_lines(probes, increment or {}, s, ref, change_space, criterion, INCREMENT_HOW)
     return lines
 
 
-def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: float, criterion: float) -> list[str]:
+INCREMENT_HOW = "solved with the increment test"
+
+
+def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: float, criterion: float,
+                 how: str = "solved tighter") -> list[str]:
     """TIME_LADDER_RUNG's probe-controlled runs at ``ref``'s tolerance, /8 and /64 repeated with Newton
-    solved tighter (``newton``: (set, name) → (probes, Newton options)): each against its run at the
+    solved otherwise, as ``how`` says (``newton``: (set, name) → (probes, Newton options)): each against its run at the
     reference's options (the error of stopping each step's solve, which adds up over the steps) and
     against the extrapolated fixed-step solution (whose ladder is solved as tight); with /8 and /64, the
     change on halving the halved steps again at those options and the verdict on the time-corrected
@@ -155,7 +161,7 @@ def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: f
             d, m, _ = errors_against(extrapolated, p)
             parts.append(f"against the extrapolated solution: RMSE {d:.3f}, max {m:.3f}")
         solved = ", ".join(f"{k_} {v:g}" for k_, v in sorted(options.items())) or "options not recorded"
-        lines.append(f"- Set{set_}, Newton: {g} at tolerance {tol / HALF_TOLERANCE ** k:g} solved tighter ({solved}): "
+        lines.append(f"- Set{set_}, Newton: {g} at tolerance {tol / HALF_TOLERANCE ** k:g} {how} ({solved}): "
                      + ("; ".join(parts) or "nothing to compare with") + " (measured)")
     if 1 in tight and 2 in tight:
         d = errors_against(tight[2], tight[1])[0]
@@ -163,8 +169,9 @@ def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: f
                      f"those options: RMSE {d:.3f} (measured; the time-corrected reference's steps' change without the "
                      "solves' error)")
         if np.isfinite(space):
-            lines.append(criterion_line(set_, "the time-corrected reference (its steps' change solved as tight as the "
-                                        "fixed-step ladder that corrects it)", space, d, criterion))
+            what = ("solved as tight as the fixed-step ladder that corrects it" if how == "solved tighter"
+                    else f"{how}, without the error that adds up over the steps")
+            lines.append(criterion_line(set_, f"the time-corrected reference (its steps' change {what})", space, d, criterion))
     return lines
 
 

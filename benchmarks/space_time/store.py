@@ -237,20 +237,25 @@ def without_ranks(name: str) -> str:
 
 
 NEWTON_CHECK = "_newton_1e-9"        # the suffix of a run repeated with Newton solved tighter than its name says
+# the suffix of a run repeated at its own Newton tolerances with the increment test (solver.increment_rtol)
+INCREMENT_CHECK = "_increment_1e-3"
+NEWTON_KEYS = ("rtol", "stol", "increment_rtol")      # the Newton options a check's lines name
 
 
-def newton_checks(checks: Path) -> dict[tuple[int, str], tuple[dict[str, np.ndarray], dict]]:
-    """The runs repeated with Newton solved to 1e-9 (``space_time_checks/set<n>_<name>_newton_1e-9.csv``
-    and its ``.json``, written by hand from a ``run --set solver.rtol=1e-9 --set solver.stol=1e-9``):
-    {(set, the run's 1-rank name): (its probes, its recorded Newton options)}. They are kept apart from
-    the ladder's runs, whose names mean the reference's options."""
+def newton_checks(checks: Path, suffix: str = NEWTON_CHECK) -> dict[tuple[int, str], tuple[dict[str, np.ndarray], dict]]:
+    """The runs repeated with Newton solved otherwise than their names say (``suffix``: NEWTON_CHECK,
+    to 1e-9, ``space_time_checks/set<n>_<name>_newton_1e-9.csv`` and its ``.json``, written by hand
+    from a ``run --set solver.rtol=1e-9 --set solver.stol=1e-9``; INCREMENT_CHECK, with
+    ``--set solver.increment_rtol=1e-3``): {(set, the run's 1-rank name): (its probes, its recorded
+    Newton options other than 0)}. They are kept apart from the ladder's runs, whose names mean the
+    reference's options."""
     found = {}
-    for path in sorted(Path(checks).glob(f"set*_*{NEWTON_CHECK}.csv")):
-        head, _, name = path.name[:-len(NEWTON_CHECK + ".csv")].partition("_")
+    for path in sorted(Path(checks).glob(f"set*_*{suffix}.csv")):
+        head, _, name = path.name[:-len(suffix + ".csv")].partition("_")
         if not head[3:].isdigit() or not name:
             continue
         record = read_json(path.with_suffix(".json")) or {}
-        solver = {k: v for k, v in record.get("solver", {}).items() if k in ("rtol", "stol")}
+        solver = {k: v for k, v in record.get("solver", {}).items() if k in NEWTON_KEYS and v}
         found[int(head[3:]), without_ranks(name)] = (read_probes(path), solver)
     return found
 

@@ -257,3 +257,8 @@ def test_the_controlled_runs_solved_tighter_give_the_time_corrected_references_s
     del newton[2, "L3_1_bdf2@0.00078125"]                        # without /64: no change, no verdict
     lines = convergence.split_convergence_lines(probes, {2: ref}, newton=newton)
     assert sum(", Newton: L3" in x for x in lines) == 2 and not any("at those options" in x for x in lines)
+    # the same runs solved with the increment test instead: their own lines, named so, and a verdict
+    lines = convergence.split_convergence_lines(probes, {2: ref}, increment=newton)
+    assert not any("solved tighter" in x for x in lines)
+    named = [x for x in lines if convergence.INCREMENT_HOW in x and ", Newton: L3" in x]
+    assert len(named) == 2 and "extrapolated solution: RMSE 0.040" in named[0]

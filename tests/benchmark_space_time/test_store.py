@@ -94,3 +94,15 @@ def test_newton_checks_are_found_by_set_and_run_name_with_their_recorded_options
     p, options = found[2, "L3_1_bdf2@0.05"]
     assert options == {"rtol": 1e-9, "stol": 1e-8} and np.allclose(p["ldf_pct"], 100 + t)
     assert store.newton_checks(tmp_path / "absent") == {}
+
+
+def test_increment_checks_are_found_by_their_own_suffix_with_the_increment_tolerance(tmp_path):
+    t = np.arange(0.0, 10.01, 1.0)
+    for name in ("set2_L3_1_bdf2@0.05_r2_newton_1e-9", "set2_L3_1_bdf2@0.00625_r2_increment_1e-3"):
+        store.write_probes(tmp_path / f"{name}.csv", {"time": t, "ldf_pct": 100 + t})
+    (tmp_path / "set2_L3_1_bdf2@0.00625_r2_increment_1e-3.json").write_text(json.dumps(
+        {"solver": {"rtol": 1e-7, "stol": 1e-7, "increment_rtol": 1e-3, "atol": 0.0}}))
+    found = store.newton_checks(tmp_path, store.INCREMENT_CHECK)
+    assert list(found) == [(2, "L3_1_bdf2@0.00625")]
+    assert found[2, "L3_1_bdf2@0.00625"][1] == {"rtol": 1e-7, "stol": 1e-7, "increment_rtol": 1e-3}
+    assert list(store.newton_checks(tmp_path)) == [(2, "L3_1_bdf2@0.05")]
