@@ -169,3 +169,42 @@ def test_bdf2_with_probe_control_resumes_exactly_from_a_checkpoint(tmp_path):
         scale = max(np.nanmax(np.abs(a[name])), 1e-300)
         np.testing.assert_allclose(b[name], a[name], rtol=1e-10, atol=1e-10 * scale, err_msg=name)
     assert not math.isclose(a["time"][1] - a["time"][0], a["time"][-1] - a["time"][-2])
+
+
+@pytest.mark.parametrize("reject_at", [1, 4])      # the first step (backward Euler), a BDF2 step
+def test_a_rejected_step_leaves_no_trace_in_the_state_or_the_mesh(reject_at):
+    """BDF2 on an updated geometry with the fixed point: a step tried 4 times too long and rejected,
+    then redone, ends where the step taken at once does (to round-off). So the rejected steps of a
+    probe-controlled run (129-444 on the phalanx's L3 at tolerance / 64) are not an error of their own
+    (findings, twenty-fifth try)."""
+    from mpi4py import MPI
+    from poroframe.core import scenario as sc
+    from poroframe.core.model import prepare
+    from poroframe.core.plugin import load_registry
+    from poroframe.fem.problem import Problem
+    from poroframe.run import petsc_options
+
+    def final_state(reject_at: int | None):
+        registry = load_registry()
+        s = sc.load(SCENARIOS / "column_monophasic.toml", registry, [
+            "geometry.cells_y=4", 'curves.load.points=[[0.0, 0.0], [4.0, 1500.0]]', 'curves.load.interpolation="linear"',
+            'solver.preset="direct"', 'geometry.motion="updated"', "solver.geometry_iterations=10",
+            'time.scheme="bdf2"', "solver.rtol=1e-12", "solver.stol=0"])
+        geometry = registry.geometries["column"].build(MPI.COMM_WORLD, s.geometry.parameters)
+        problem = Problem(prepare(s, registry), geometry, petsc_options(s))
+        scheme, t = BDF2(problem, True, False), 0.0
+        for step in range(1, 5):
+            if step == reject_at:
+                scheme.advance(step, t + 2.0, 2.0)
+                scheme.reject()
+            t += 0.5
+            scheme.advance(step, t, 0.5)
+            scheme.accept()
+        out = problem.w_prev.x.array.copy(), geometry.mesh.geometry.x.copy()
+        problem.destroy()
+        return out
+
+    (w, x), (w_r, x_r) = final_state(None), final_state(reject_at)
+    assert np.max(np.abs(w_r - w)) <= 1e-12 * np.max(np.abs(w))
+    assert np.max(np.abs(x_r - x)) <= 1e-12 * np.max(np.abs(x))
+    assert np.max(np.abs(w)) > 0
