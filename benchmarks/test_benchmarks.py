@@ -172,8 +172,8 @@ def test_space_time_report():
                    "1.26 from it); Set2's reference by 0.22 (0.24 with its time error from the fixed-step ladder; its "
                    "time-corrected reference by 0.14 with the steps' change solved to Newton 1e-9 or with the increment test, 0.34 at "
                    "1e-7); Set3's reference is 0.57 from the extrapolated fixed-step solution on L3, and probe control's "
-                   "tolerance halvings do not converge, at Newton 1e-9 either (its time-corrected reference by 0.48; 0.18 "
-                   "with the quiet steps capped, computed by hand, not yet a report line; docs/accuracy.md); "
+                   "tolerance halvings do not converge, at Newton 1e-9 either (its time-corrected reference by 0.48; 0.18, "
+                   "within, with the quiet steps capped as the tolerance is halved; docs/accuracy.md); "
                    "strict, so meeting it is noticed")
 def test_space_time_reference_is_converged():
     """The issue's criterion: each reference changes by < 0.2 %-points RMS against half its

@@ -55,7 +55,7 @@ def convergence_lines(probes: Mapping, refs: Mapping[int, Run]) -> list[str]:
 
 def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion: float = 0.2,
                             partials: Mapping | None = None, newton: Mapping | None = None,
-                            increment: Mapping | None = None) -> list[str]:
+                            increment: Mapping | None = None, capped: Mapping | None = None) -> list[str]:
     """The change of a probe-controlled reference on halving its sizes and its steps, split: in space,
     the runs 1–4 levels coarser at the reference's own tolerance (the two finest of them give the observed
     order p and the Richardson projection of the change on halving the sizes, e·(1 − 2^-p)), and the
@@ -66,7 +66,9 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
     fixed-step time ladder (``time_ladder_lines``) gives the time part without probe control's
     caveats: the reference's own time error estimated against the extrapolated fixed-step solution.
     ``newton`` (``store.newton_checks``) adds the ladder rung's controlled runs solved tighter
-    (``newton_lines``), ``increment`` the same runs solved with the increment test."""
+    (``newton_lines``), ``increment`` the same runs solved with the increment test, ``capped`` those with
+    their steps capped too (``store.capped_checks``; a verdict only where the cap is halved with the
+    tolerance, so that the steps are halved where ldf_pct is quiet too)."""
     lines = []
     for s, ref in sorted(refs.items()):
         tol = scheme_parts(ref.scheme)[1]
@@ -126,10 +128,12 @@ def split_convergence_lines(probes: Mapping, refs: Mapping[int, Run], criterion:
                                         change_space, time_error, criterion))
         lines += newton_lines(probes, newton or {}, s, ref, change_space, criterion)
         lines += newton_lines(probes, increment or {}, s, ref, change_space, criterion, INCREMENT_HOW)
+        lines += newton_lines(probes, capped or {}, s, ref, change_space, criterion, CAPPED_HOW)
     return lines
 
 
 INCREMENT_HOW = "solved with the increment test"
+CAPPED_HOW = "solved with the increment test, its steps capped"
 
 
 def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: float, criterion: float,
@@ -163,7 +167,13 @@ def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: f
         solved = ", ".join(f"{k_} {v:g}" for k_, v in sorted(options.items())) or "options not recorded"
         lines.append(f"- Set{set_}, Newton: {g} at tolerance {tol / HALF_TOLERANCE ** k:g} {how} ({solved}): "
                      + ("; ".join(parts) or "nothing to compare with") + " (measured)")
-    if 1 in tight and 2 in tight:
+    caps = {k: newton[set_, Run(set_, g, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** k)).name][1].get("dt_max")
+            for k in tight}
+    halved = caps.get(1) is None or (caps.get(2) is not None and abs(caps[2] - caps[1] / 2) <= 1e-9 * caps[1])
+    if 1 in tight and 2 in tight and not halved:
+        lines.append(f"  - the halved steps halved again: no verdict, the caps ({caps[1]:g} s, {caps[2]:g} s) are not "
+                     "halved with the tolerance")
+    if 1 in tight and 2 in tight and halved:
         d = errors_against(tight[2], tight[1])[0]
         lines.append(f"  - the halved steps halved again ({tol / HALF_TOLERANCE:g} → {tol / HALF_TOLERANCE ** 2:g}) at "
                      f"those options: RMSE {d:.3f} (measured; the time-corrected reference's steps' change without the "

@@ -17,7 +17,7 @@ import numpy as np
 from .runs import (DTS, FINE_TIME_LADDER_SETS, FIXED_POINT, PUBLISHED_RUN, QUICK_RUN, ROOT, Run, SETS,
                    SHIPPED, SHIPPED_RUN, TIME_LADDERS, TIME_LADDER_RUNG, fixed_point, scheme_parts)
 from .metrics import STUDY_SPACING, STUDY_WINDOW, T_STABILISATION, pareto_front
-from .store import INCREMENT_CHECK, geometry_label, load_results, newton_checks, newton_rtol, partial_references, partial_runs
+from .store import INCREMENT_CHECK, capped_checks, geometry_label, load_results, newton_checks, newton_rtol, partial_references, partial_runs
 from .analysis import TARGET_RMSE, cheapest_within, error_rows, mesh_table, missing_runs
 from .convergence import convergence_lines, split_convergence_lines
 
@@ -283,7 +283,8 @@ def cmd_report(expected: Sequence[Run], refs_all: Mapping[int, Run], args) -> di
                                                                            partials=partial_runs(results, refs_all),
                                                                            newton=newton_checks(results.parent / CHECKS),
                                                                            increment=newton_checks(results.parent / CHECKS,
-                                                                                                   INCREMENT_CHECK)),
+                                                                                                   INCREMENT_CHECK),
+                                                                           capped=capped_checks(results.parent / CHECKS)),
                                                  _shown(results)))
     keys = ["set", "rung", "cells", "dofs", "dt", "scheme", "ranks", "status", "is_reference", "rmse", "max_err",
             "rmse_at5",

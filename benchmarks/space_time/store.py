@@ -260,6 +260,29 @@ def newton_checks(checks: Path, suffix: str = NEWTON_CHECK) -> dict[tuple[int, s
     return found
 
 
+CAPPED_CHECK = INCREMENT_CHECK + "_dt_max_"   # + the cap [s]: an increment check with [time] dt_max set
+
+
+def capped_checks(checks: Path) -> dict[tuple[int, str], tuple[dict[str, np.ndarray], dict]]:
+    """The increment checks repeated with the steps capped (``set<n>_<name>_increment_1e-3_dt_max_<s>.csv``,
+    from a ``run --set solver.increment_rtol=1e-3 --set time.dt_max=<s>``), as ``newton_checks`` gives them,
+    the cap [s] added to the options as ``dt_max``. One cap per run name: the last in name order."""
+    found = {}
+    for path in sorted(Path(checks).glob(f"set*_*{CAPPED_CHECK}*.csv")):
+        stem, _, cap = path.name[:-len(".csv")].rpartition(CAPPED_CHECK)
+        head, _, name = stem.partition("_")
+        try:
+            dt_max = float(cap)
+        except ValueError:
+            continue
+        if not head[3:].isdigit() or not name:
+            continue
+        record = read_json(path.with_suffix(".json")) or {}
+        solver = {k: v for k, v in record.get("solver", {}).items() if k in NEWTON_KEYS and v}
+        found[int(head[3:]), without_ranks(name)] = (read_probes(path), {**solver, "dt_max": dt_max})
+    return found
+
+
 def partial_runs(results: Path, refs: Mapping[int, Run]) -> dict[tuple[int, str], dict]:
     """The probes so far of the interrupted runs other than the references (``.partial.csv``), by
     (set, the run's 1-rank name): kept apart from the completed runs' probes, which every table uses."""

@@ -262,3 +262,12 @@ def test_the_controlled_runs_solved_tighter_give_the_time_corrected_references_s
     assert not any("solved tighter" in x for x in lines)
     named = [x for x in lines if convergence.INCREMENT_HOW in x and ", Newton: L3" in x]
     assert len(named) == 2 and "extrapolated solution: RMSE 0.040" in named[0]
+    # capped: a verdict only where the cap is halved with the tolerance
+    def capped(caps):
+        return {(2, runs.Run(2, "L3", 1.0, f"bdf2@{tol:g}").name): ({"time": t, "ldf_pct": exact + e}, {"dt_max": cap})
+                for tol, e, cap in zip((0.00625, 0.00078125), (0.02, 0.01), caps)}
+    lines = convergence.split_convergence_lines(probes, {2: ref}, capped=capped((1.0, 0.5)))
+    assert any(convergence.CAPPED_HOW in x and "halving both" in x for x in lines)
+    lines = convergence.split_convergence_lines(probes, {2: ref}, capped=capped((0.5, 0.5)))
+    assert not any(convergence.CAPPED_HOW in x and "halving both" in x for x in lines)
+    assert any("the caps (0.5 s, 0.5 s) are not halved" in x for x in lines)

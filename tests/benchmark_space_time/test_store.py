@@ -106,3 +106,14 @@ def test_increment_checks_are_found_by_their_own_suffix_with_the_increment_toler
     assert list(found) == [(2, "L3_1_bdf2@0.00625")]
     assert found[2, "L3_1_bdf2@0.00625"][1] == {"rtol": 1e-7, "stol": 1e-7, "increment_rtol": 1e-3}
     assert list(store.newton_checks(tmp_path)) == [(2, "L3_1_bdf2@0.05")]
+
+
+def test_capped_checks_carry_their_cap_from_the_file_name(tmp_path):
+    t = np.arange(0.0, 10.01, 1.0)
+    for name in ("set3_L3_1_bdf2@0.00625+fp_r2_increment_1e-3_dt_max_0.5", "set3_L3_1_bdf2@0.00625+fp_r2_increment_1e-3",
+                 "set3_L3_1_bdf2@0.05+fp_r2_increment_1e-3_dt_max_x"):
+        store.write_probes(tmp_path / f"{name}.csv", {"time": t, "ldf_pct": 100 + t})
+    found = store.capped_checks(tmp_path)
+    assert list(found) == [(3, "L3_1_bdf2@0.00625+fp")]       # the uncapped check and a bad cap are not
+    assert found[3, "L3_1_bdf2@0.00625+fp"][1] == {"dt_max": 0.5}
+    assert list(store.newton_checks(tmp_path, store.INCREMENT_CHECK)) == [(3, "L3_1_bdf2@0.00625+fp")]
