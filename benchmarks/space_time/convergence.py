@@ -156,7 +156,7 @@ def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: f
         if (set_, run.name) not in newton:
             continue
         p, options = newton[set_, run.name]
-        tight[k] = p
+        tight[k] = (p, options.get("dt_max"))
         parts = []
         if (set_, run.name) in probes:
             d, m, _ = errors_against(probes[set_, run.name], p)
@@ -167,21 +167,21 @@ def newton_lines(probes: Mapping, newton: Mapping, set_: int, ref: Run, space: f
         solved = ", ".join(f"{k_} {v:g}" for k_, v in sorted(options.items())) or "options not recorded"
         lines.append(f"- Set{set_}, Newton: {g} at tolerance {tol / HALF_TOLERANCE ** k:g} {how} ({solved}): "
                      + ("; ".join(parts) or "nothing to compare with") + " (measured)")
-    caps = {k: newton[set_, Run(set_, g, ref.dt, with_tolerance(ref.scheme, tol / HALF_TOLERANCE ** k)).name][1].get("dt_max")
-            for k in tight}
-    halved = caps.get(1) is None or (caps.get(2) is not None and abs(caps[2] - caps[1] / 2) <= 1e-9 * caps[1])
-    if 1 in tight and 2 in tight and not halved:
-        lines.append(f"  - the halved steps halved again: no verdict, the caps ({caps[1]:g} s, {caps[2]:g} s) are not "
-                     "halved with the tolerance")
-    if 1 in tight and 2 in tight and halved:
-        d = errors_against(tight[2], tight[1])[0]
-        lines.append(f"  - the halved steps halved again ({tol / HALF_TOLERANCE:g} → {tol / HALF_TOLERANCE ** 2:g}) at "
-                     f"those options: RMSE {d:.3f} (measured; the time-corrected reference's steps' change without the "
-                     "solves' error)")
-        if np.isfinite(space):
-            what = ("solved as tight as the fixed-step ladder that corrects it" if how == "solved tighter"
-                    else f"{how}, without the error that adds up over the steps")
-            lines.append(criterion_line(set_, f"the time-corrected reference (its steps' change {what})", space, d, criterion))
+    if 1 not in tight or 2 not in tight:
+        return lines
+    (p1, cap1), (p2, cap2) = tight[1], tight[2]
+    if cap1 is not None and (cap2 is None or abs(cap2 - cap1 / 2) > 1e-9 * cap1):
+        caps = ", ".join("no cap" if c is None else f"{c:g} s" for c in (cap1, cap2))
+        lines.append(f"  - the halved steps halved again: no verdict, the caps ({caps}) are not halved with the tolerance")
+        return lines
+    d = errors_against(p2, p1)[0]
+    lines.append(f"  - the halved steps halved again ({tol / HALF_TOLERANCE:g} → {tol / HALF_TOLERANCE ** 2:g}) at "
+                 f"those options: RMSE {d:.3f} (measured; the time-corrected reference's steps' change without the "
+                 "solves' error)")
+    if np.isfinite(space):
+        what = ("solved as tight as the fixed-step ladder that corrects it" if how == "solved tighter"
+                else f"{how}, without the error that adds up over the steps")
+        lines.append(criterion_line(set_, f"the time-corrected reference (its steps' change {what})", space, d, criterion))
     return lines
 
 

@@ -251,12 +251,7 @@ def newton_checks(checks: Path, suffix: str = NEWTON_CHECK) -> dict[tuple[int, s
     reference's options."""
     found = {}
     for path in sorted(Path(checks).glob(f"set*_*{suffix}.csv")):
-        head, _, name = path.name[:-len(suffix + ".csv")].partition("_")
-        if not head[3:].isdigit() or not name:
-            continue
-        record = read_json(path.with_suffix(".json")) or {}
-        solver = {k: v for k, v in record.get("solver", {}).items() if k in NEWTON_KEYS and v}
-        found[int(head[3:]), without_ranks(name)] = (read_probes(path), solver)
+        _add_check(found, path, path.name[:-len(suffix + ".csv")], {})
     return found
 
 
@@ -270,17 +265,24 @@ def capped_checks(checks: Path) -> dict[tuple[int, str], tuple[dict[str, np.ndar
     found = {}
     for path in sorted(Path(checks).glob(f"set*_*{CAPPED_CHECK}*.csv")):
         stem, _, cap = path.name[:-len(".csv")].rpartition(CAPPED_CHECK)
-        head, _, name = stem.partition("_")
         try:
             dt_max = float(cap)
         except ValueError:
             continue
-        if not head[3:].isdigit() or not name:
-            continue
-        record = read_json(path.with_suffix(".json")) or {}
-        solver = {k: v for k, v in record.get("solver", {}).items() if k in NEWTON_KEYS and v}
-        found[int(head[3:]), without_ranks(name)] = (read_probes(path), {**solver, "dt_max": dt_max})
+        _add_check(found, path, stem, {"dt_max": dt_max})
     return found
+
+
+def _add_check(found: dict, path: Path, stem: str, extra: dict) -> None:
+    """Add the check run ``path``, whose name without its suffix is ``stem`` (``set<n>_<run name>``), to
+    ``found`` as (set, 1-rank name) → (probes, its recorded Newton options other than 0, and ``extra``);
+    a stem that names no set is skipped."""
+    head, _, name = stem.partition("_")
+    if not head[3:].isdigit() or not name:
+        return
+    record = read_json(path.with_suffix(".json")) or {}
+    solver = {k: v for k, v in record.get("solver", {}).items() if k in NEWTON_KEYS and v}
+    found[int(head[3:]), without_ranks(name)] = (read_probes(path), {**solver, **extra})
 
 
 def partial_runs(results: Path, refs: Mapping[int, Run]) -> dict[tuple[int, str], dict]:
